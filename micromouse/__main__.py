@@ -1,0 +1,5 @@
+import sys
+
+from micromouse.cli import main
+
+sys.exit(main())

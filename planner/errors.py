@@ -1,0 +1,52 @@
+"""The planner's error tree: one base class, each error also a builtin type.
+
+Callers catch ``PlannerError`` to handle every planner failure, or the builtin
+(``ValueError``, ``LookupError``, ``OSError``) when they only care about the kind.
+``str(error)`` is always one line fit to show a user.
+"""
+
+from __future__ import annotations
+
+
+class PlannerError(Exception):
+    """Base of every error raised by ``planner``."""
+
+
+class MazeFormatError(PlannerError, ValueError):
+    """A maze file (or bytes) that cannot be read, located as precisely as possible."""
+
+    def __init__(self, message: str, *, path: str | None = None,
+                 line: int | None = None, column: int | None = None) -> None:
+        self.reason = message
+        self.path = path
+        self.line = line
+        self.column = column
+        super().__init__(self._render())
+
+    def _render(self) -> str:
+        where = self.path or "<maze>"
+        if self.line is not None:
+            where += f":{self.line}"
+            if self.column is not None:
+                where += f":{self.column}"
+        return f"{where}: {self.reason}"
+
+    def located(self, path: str) -> "MazeFormatError":
+        """The same error, naming the file it came from."""
+        return MazeFormatError(self.reason, path=path, line=self.line, column=self.column)
+
+
+class MazeFileError(PlannerError, OSError):
+    """A maze path that cannot be opened at all: missing, a directory, unreadable, too large."""
+
+
+class InvalidMazeError(PlannerError, ValueError):
+    """Arguments that do not describe a maze (bad size, cell outside the grid, ...)."""
+
+
+class NoRouteError(PlannerError, LookupError):
+    """No route exists from the start to any goal cell through known-open walls."""
+
+
+class TimingModelError(PlannerError, ValueError):
+    """A timing model file or preset that is missing, malformed or incomplete."""
