@@ -1,0 +1,45 @@
+"""``micromouse maze show MAZE``: draw a maze, with a planned route over it."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("show", help="draw a maze in the terminal or as a PNG")
+    parser.add_argument("maze", metavar="MAZE")
+    parser.add_argument("--route", nargs="?", const="bfs", choices=("bfs", "dijkstra", "fastest"),
+                        help="draw the route of this planner (default bfs)")
+    parser.add_argument("--compare", action="store_true",
+                        help="draw the BFS and the fastest route together (PNG)")
+    parser.add_argument("--timing", metavar="PRESET|FILE", help="timing model for fastest")
+    parser.add_argument("--profile", default="pivot", choices=("pivot", "smooth", "diagonal"))
+    parser.add_argument("--png", metavar="FILE", help="write a picture instead of text")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from micromouse.cmd_plan import plan
+    from micromouse.render import render_text, write_png
+    from planner.formats import load_maze
+
+    maze = load_maze(args.maze)
+    outcomes = []
+    planners = ["bfs", "fastest"] if args.compare else [args.route] if args.route else []
+    timing = args.timing or ("stuart" if args.compare else None)
+    for name in planners:
+        outcomes.append(plan(maze, name, timing=timing, profile=args.profile))
+    if args.png:
+        routes = []
+        for outcome in outcomes:
+            label = f"{outcome.planner}: {outcome.route.moves} moves, {outcome.route.turns} turns"
+            if outcome.time_s is not None:
+                label += f", {outcome.time_s:.2f} s"
+            routes.append((label, outcome.route))
+        write_png(maze, args.png, routes, title=args.maze)
+        print(f"wrote {args.png}")
+        return 0
+    print(render_text(maze, outcomes[0].route if outcomes else None))
+    for outcome in outcomes:
+        print(f"{outcome.planner}: {outcome.route.moves} moves, {outcome.route.turns} turns")
+    return 0
