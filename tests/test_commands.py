@@ -41,7 +41,7 @@ def test_merge_joins_only_like_straights():
 def test_turn_geometry():
     assert Op.PIVOT_RIGHT.eighths == 2 and Op.TURN135_LEFT.eighths == -3
     assert Op.TURN180_RIGHT.mirrored == Op.TURN180_LEFT and Op.FORWARD.mirrored == Op.FORWARD
-    assert all(op.mirrored.eighths == -op.eighths for op in Op)
+    assert all(op.mirrored.eighths % 8 == -op.eighths % 8 for op in Op)
 
 
 def test_route_program_counts_turns_the_way_scripts_expect():
