@@ -1,0 +1,57 @@
+"""``micromouse demo``: the main job on the bundled default maze.
+
+Checks the maze, plans the shortest (BFS) and the fastest route under a timing model,
+prints both side by side and writes a picture of them. No hardware involved.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+BUNDLED_MAZE = Path(__file__).resolve().parents[1] / "mazes" / "headline.txt"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("demo", help="check and plan the bundled maze, draw the routes",
+                            description=__doc__)
+    parser.add_argument("--maze", default=str(BUNDLED_MAZE), metavar="FILE",
+                        help="maze file (default: the bundled headline maze)")
+    parser.add_argument("--timing", default="stuart", metavar="PRESET|FILE")
+    parser.add_argument("--profile", default="pivot", choices=("pivot", "smooth", "diagonal"))
+    parser.add_argument("--png", default="out/demo.png", metavar="FILE",
+                        help="where to write the picture (default out/demo.png)")
+    parser.add_argument("--json", action="store_true")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from micromouse.cmd_plan import plan
+    from micromouse.output import print_json
+    from micromouse.render import write_png
+    from planner.check import check_maze
+    from planner.formats import read_maze_file
+
+    parsed = read_maze_file(args.maze)
+    problems = check_maze(parsed)
+    maze = parsed.maze
+    shortest = plan(maze, "bfs", timing=args.timing)
+    fastest = plan(maze, "fastest", timing=args.timing, profile=args.profile)
+    ratio = fastest.time_s / shortest.time_s if shortest.time_s else None
+    routes = [(f"{o.planner}: {o.route.moves} moves, {o.route.turns} turns, {o.time_s:.2f} s", o.route)
+              for o in (shortest, fastest)]
+    write_png(maze, args.png, routes, title=f"{Path(args.maze).name}: timing {args.timing}")
+    if args.json:
+        print_json({"maze": args.maze, "problems": [p.code for p in problems],
+                    "bfs": shortest.as_json(args.maze), "fastest": fastest.as_json(args.maze),
+                    "time_ratio": ratio, "png": args.png})
+        return 0
+    verdict = "ok" if not problems else "; ".join(p.message for p in problems)
+    print(f"{args.maze}: {maze.width}x{maze.height} {parsed.format} maze, check: {verdict}")
+    for outcome in (shortest, fastest):
+        print(f"  {outcome.planner:8s} {outcome.route.moves:3d} moves {outcome.route.turns:3d} turns "
+              f"{outcome.time_s:8.3f} s   {' '.join(c.text for c in outcome.program)}")
+    if ratio is not None:
+        print(f"  fastest / shortest time: {ratio:.3f} ({args.timing}, {args.profile})")
+    print(f"wrote {args.png}")
+    return 0
