@@ -29,6 +29,10 @@ def _fail(reason: str, line: int, column: int | None = None) -> MazeFormatError:
     return MazeFormatError(reason, line=line, column=column)
 
 
+def _common_prefix(a: str, b: str) -> int:
+    return next((k for k, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
+
+
 def _split_lines(text: str) -> list[str]:
     """Lines without their endings (LF or CRLF), trailing blank lines dropped."""
     lines = text.split("\n")
@@ -83,7 +87,7 @@ def parse_text(text: str) -> Maze:
                     segment = line[4 * i + 1:4 * i + 4]
                     state = _SEGMENTS.get(segment)
                     if state is None:
-                        offset = next((k for k, c in enumerate(segment) if c not in " -."), 0)
+                        offset = max(_common_prefix(segment, known) for known in _SEGMENTS)
                         raise _fail(f"stray characters {segment!r} between posts: expected "
                                     "'---' (wall), '   ' (open) or ' . ' (unknown)",
                                     number, 4 * i + 2 + offset)

@@ -1,0 +1,25 @@
+"""Shared fixtures. ``corpus``: the real mazes in ``../shared/mazes`` beside the checkout.
+
+Without the folder the tests that need it skip, except under CI (``CI=true``), where a
+missing corpus fails the run: CI always has it, so its absence is a broken set-up.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "mazes"
+
+
+@pytest.fixture(scope="session")
+def corpus() -> Path:
+    """The corpus folder; skips (or fails under CI) when it is absent."""
+    if not CORPUS.is_dir():
+        message = f"maze corpus not found at {CORPUS}"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message + " (required under CI)")
+        pytest.skip(message)
+    return CORPUS
