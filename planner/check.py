@@ -79,6 +79,16 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
+def _closed(maze: Maze) -> Maze:
+    """The maze with its outer boundary walled: a route never leaves the grid (an open
+    boundary is its own problem)."""
+    h, v = maze.horizontal_array().copy(), maze.vertical_array().copy()
+    h[0, :] = h[-1, :] = WallState.WALL
+    v[:, 0] = v[:, -1] = WallState.WALL
+    return Maze.from_arrays(h, v, start=maze.start, goals=maze.goals,
+                            start_heading=maze.start_heading)
+
+
 def check_maze(parsed: ParsedMaze) -> tuple[Problem, ...]:
     """Every problem of a parsed maze: its format problems, then the maze-level ones."""
     maze = parsed.maze
@@ -110,7 +120,7 @@ def check_maze(parsed: ParsedMaze) -> tuple[Problem, ...]:
                                 f"{len(open_sides)} sides ({''.join(d.letter for d in open_sides)})"
                                 ", not walled on three", (maze.start,)))
     try:
-        bfs(maze)
+        bfs(_closed(maze))
     except NoRouteError:
         goals = tuple(sorted(maze.goals))
         problems.append(Problem(NO_ROUTE, f"no route from start {maze.start} to the goal "

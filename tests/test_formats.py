@@ -308,3 +308,18 @@ def test_parse_without_path_names_a_placeholder() -> None:
     with pytest.raises(MazeFormatError) as info:
         parse_maze(b"")
     assert str(info.value) == "<maze>: empty file: no maze in it"
+
+
+def test_permission_error_becomes_one_line(tmp_path, monkeypatch) -> None:
+    import planner.formats as formats
+
+    path = tmp_path / "secret.txt"
+    path.write_text(SMALL)
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(formats, "open", refuse, raising=False)
+    with pytest.raises(MazeFileError) as info:
+        read_maze_file(path)
+    assert str(info.value) == f"{path}: permission denied"
