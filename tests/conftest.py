@@ -14,12 +14,17 @@ import pytest
 CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "mazes"
 
 
-@pytest.fixture(scope="session")
-def corpus() -> Path:
-    """The corpus folder; skips (or fails under CI) when it is absent."""
-    if not CORPUS.is_dir():
-        message = f"maze corpus not found at {CORPUS}"
+def corpus_path(folder: Path = CORPUS) -> Path:
+    """``folder`` if it exists; otherwise skip the test, or fail it when ``CI`` is "true"."""
+    if not folder.is_dir():
+        message = f"maze corpus not found at {folder}"
         if os.environ.get("CI") == "true":
             pytest.fail(message + " (required under CI)")
         pytest.skip(message)
-    return CORPUS
+    return folder
+
+
+@pytest.fixture(scope="session")
+def corpus() -> Path:
+    """The corpus folder; skips (or fails under CI) when it is absent."""
+    return corpus_path()
