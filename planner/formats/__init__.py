@@ -72,7 +72,7 @@ def _as_text(data: bytes) -> str:
         line, column = _line_column(data, bad)
         raise MazeFormatError(
             f"not a maze file: byte 0x{data[bad]:02x} (offset {bad}) is not text, and at "
-            f"{len(data)} bytes it is no binary .maz (256 or 1024 bytes)", line=line,
+            f"{len(data)} bytes it is not a binary .maz either (256 or 1024 bytes)", line=line,
             column=column)
     return text
 

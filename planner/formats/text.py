@@ -42,6 +42,21 @@ def _split_lines(text: str) -> list[str]:
     return lines
 
 
+def _trimmed(line: str, number: int, length: int) -> str:
+    """``line`` cut to ``length`` characters (only spaces may follow); raises when ragged."""
+    if len(line) > length:
+        extra = line[length:]
+        if extra.strip(" "):
+            column = length + 1 + (len(extra) - len(extra.lstrip(" ")))
+            raise _fail(f"stray character {line[column - 1]!r} beyond the east edge "
+                        f"(lines are {length} characters)", number, column)
+        return line[:length]
+    if len(line) < length:
+        raise _fail(f"ragged line: {len(line)} characters where line 1 has {length}",
+                    number, len(line) + 1)
+    return line
+
+
 def parse_text(text: str) -> Maze:
     """The maze drawn in ``text``; raises :class:`MazeFormatError` with line and column."""
     lines = _split_lines(text)
@@ -52,6 +67,7 @@ def parse_text(text: str) -> Maze:
     if length < 5 or (length - 1) % 4:
         raise _fail(f"the first line is {length} characters long: a post row of an ASCII maze "
                     "is 4 x width + 1 characters (posts 'o' or '+' every 4 columns)", 1, length + 1)
+    lines = [_trimmed(line, number, length) for number, line in enumerate(lines, 1)]
     if len(lines) < 3 or len(lines) % 2 == 0:
         raise _fail(f"the grid has {len(lines)} lines: an ASCII maze has 2 x height + 1 lines, "
                     "an odd number of at least 3", len(lines))
@@ -63,19 +79,8 @@ def parse_text(text: str) -> Maze:
     vertical = np.zeros((height, width + 1), np.uint8)
     starts: list[tuple[Cell, int, int]] = []
     goals: list[Cell] = []
-    for row, raw in enumerate(lines):
+    for row, line in enumerate(lines):
         number = row + 1
-        line = raw
-        if len(line) > length:
-            extra = line[length:]
-            if extra.strip(" "):
-                column = length + 1 + (len(extra) - len(extra.lstrip(" ")))
-                raise _fail(f"stray character {line[column - 1]!r} beyond the east edge "
-                            f"(lines are {length} characters)", number, column)
-            line = line[:length]
-        if len(line) < length:
-            raise _fail(f"ragged line: {len(line)} characters where line 1 has {length}",
-                        number, len(line) + 1)
         if row % 2 == 0:
             j = height - row // 2
             for i in range(width + 1):
