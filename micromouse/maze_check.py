@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
 from micromouse.cli import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
 
-_CELLS_SHOWN = 8
+if TYPE_CHECKING:
+    from planner.check import CheckReport
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,7 +30,7 @@ def _cell(cell: tuple[int, int]) -> str:
     return f"({cell[0]}, {cell[1]})"
 
 
-def describe(report: "CheckReport") -> list[str]:  # noqa: F821 - imported lazily
+def describe(report: CheckReport) -> list[str]:
     """The human lines for one readable file."""
     assert report.parsed is not None
     maze = report.parsed.maze
