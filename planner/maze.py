@@ -136,7 +136,10 @@ class Maze:
         object.__setattr__(self, "goals", goals)
         heading = self.start_heading
         if heading is None:
-            heading = next((d for d in Heading if self.is_open(start, d)), Heading.NORTH)
+            # Face the first open side that leads to a cell: never out through a gap in
+            # the outer boundary.
+            heading = next((d for d in Heading if self.is_open(start, d)
+                            and self.contains(self.neighbour(start, d))), Heading.NORTH)
         object.__setattr__(self, "start_heading", Heading(heading))
 
     # ----------------------------------------------------------------- building

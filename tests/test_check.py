@@ -125,3 +125,10 @@ def test_no_route_exactly_when_no_goal_is_reachable(maze: Maze) -> None:
 def test_start_heading_faces_the_open_side() -> None:
     maze = parse_maze(CLEAN.encode()).maze
     assert maze.start_heading == Heading.NORTH
+
+
+def test_start_heading_never_faces_out_through_an_open_boundary() -> None:
+    maze = parse_maze(b"o   o---o\n| S   G |\no---o---o\n").maze
+    assert maze.start_heading == Heading.EAST
+    problems = check_maze(ParsedMaze(maze, "text"))
+    assert codes(problems) == [OPEN_BOUNDARY, START_NOT_ENCLOSED]
