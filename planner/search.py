@@ -47,6 +47,9 @@ def open_sides(maze: Maze) -> np.ndarray:
     sides[:, :, Heading.SOUTH] = horizontal[:-1, :]
     sides[:, :, Heading.EAST] = vertical[:, 1:]
     sides[:, :, Heading.WEST] = vertical[:, :-1]
+    # A gap in the outer boundary leads nowhere.
+    sides[-1, :, Heading.NORTH] = sides[0, :, Heading.SOUTH] = False
+    sides[:, -1, Heading.EAST] = sides[:, 0, Heading.WEST] = False
     return sides
 
 

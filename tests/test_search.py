@@ -150,3 +150,12 @@ def test_negative_costs_are_refused():
 def test_start_on_a_goal_is_a_zero_move_route():
     route = bfs(Maze.empty(1, 1))
     assert route.moves == 0 and route.pivot_program() == ()
+
+
+def test_a_gap_in_the_boundary_leads_nowhere():
+    maze = Maze.empty(2, 1, goals=[(1, 0)]).with_walls([((0, 0), Heading.EAST, WallState.WALL),
+                                                         ((0, 0), Heading.WEST, WallState.OPEN),
+                                                         ((1, 0), Heading.NORTH, WallState.OPEN)])
+    with pytest.raises(NoRouteError):
+        bfs(maze)
+    assert bfs(maze.with_walls([((0, 0), Heading.EAST, WallState.OPEN)])).moves == 1
