@@ -57,6 +57,7 @@ class LinkConfig:
     heartbeat_interval: float = CONSTANTS["heartbeat_interval_ms"] / _MS
     status_interval: float = CONSTANTS["status_interval_ms"] / _MS
     host_timeout: float = CONSTANTS["host_timeout_ms"] / _MS
+    nak_holdoff: float = CONSTANTS["nak_holdoff_ms"] / _MS
     handshake_attempts: int | None = 20
     chunk_size: int = 200
 
@@ -66,7 +67,9 @@ class LinkConfig:
 
     @property
     def window(self) -> int:
-        return min(self.max_window, self.seq_mod - 1)
+        """Frames in flight: at most half the seq space, so the MCU can tell a duplicate
+        (behind) from a frame after a gap (ahead)."""
+        return max(1, min(self.max_window, self.seq_mod // 2))
 
 
 # ---- events the host reports --------------------------------------------------------------
@@ -538,6 +541,7 @@ class McuConfig:
     rx_capacity: int = 512
     program_capacity: int = 4096
     firmware_version: int = 1
+    telemetry: bool = True
     duration: Callable[[bytes], float] = field(default=lambda raw: 0.0)
 
 
@@ -583,7 +587,8 @@ class McuLink:
         self.program_pc: int | None = None
         self.last_host = now
         self.last_status = -1e18
-        self.nak_sent = False
+        self.last_nak = -1e18
+        self.reported_executed = self.executed
         self.boot_time = now
         self.decoder = FrameDecoder()
         self.errors: list[int] = []
@@ -603,6 +608,7 @@ class McuLink:
 
     def _status(self, now: float) -> bytes:
         self.last_status = now
+        self.reported_executed = self.executed
         tick = int((now - self.boot_time) * _MS) & 0xFFFFFFFF
         return self._send(M.Status(self.state, self.expected, self.last_stop_id, self.boot_count,
                                    self.received, self.executed, tick, self.stamp, self.program_crc))
@@ -629,8 +635,8 @@ class McuLink:
         out = bytearray()
         for item in self.decoder.feed(data):
             if isinstance(item, FrameError):
-                if self.session and not self.nak_sent:
-                    self.nak_sent = True
+                if self.session and now - self.last_nak >= self.link.nak_holdoff:
+                    self.last_nak = now
                     out += self._send(M.Nak(self.expected, _ERR["bad_frame"]))
                 continue
             try:
@@ -665,16 +671,17 @@ class McuLink:
             behind = _seq_distance(frame.seq, self.expected, mod)
             if 0 < behind <= mod // 2:   # a duplicate: the ack must have been lost
                 return self._ack()
-            if self.nak_sent:
+            if now - self.last_nak < self.link.nak_holdoff:
                 return b""
-            self.nak_sent = True
+            self.last_nak = now
             return self._send(M.Nak(self.expected, _ERR["out_of_order"]))
         self.expected = (self.expected + 1) % mod
-        self.nak_sent = False
+        self.last_nak = -1e18
         reply = self._act(message, now)
         return reply + self._ack()
 
     def _ack(self) -> bytes:
+        self.reported_executed = self.executed
         return self._send(M.Ack(self.expected, self.received, self.executed))
 
     def _hello(self, hello: object, now: float) -> bytes:
@@ -688,12 +695,11 @@ class McuLink:
             if not hello.flags & RESUME:  # type: ignore[attr-defined]
                 self.executed = 0
             self.buffer.clear()
-            self.received = self.executed
-            self.program_pc = None
+            self.received = self.executed   # a running program keeps running
             self.session = hello.session  # type: ignore[attr-defined]
             self.retained_session = self.session
             self.expected = 0
-            self.nak_sent = False
+            self.last_nak = -1e18
             self.state = _STATE["idle"]
         self.last_host = now
         return self._identify()
@@ -786,6 +792,8 @@ class McuLink:
                 self.executed += 1
             else:
                 break
+        if self.session and self.executed - self.reported_executed >= max(1, self.mcu.stream_capacity // 4):
+            out += self._ack()   # a window update: credit freed by execution, sent at once
         if now - self.last_status >= self.link.status_interval:
             if self.session == 0 and self.state == _STATE["no_session"]:
                 out += self._send(M.ResetNotice(self.boot_count, self.cause, self.executed, self.retained_session))
@@ -796,6 +804,8 @@ class McuLink:
         duration = self.mcu.duration(raw)
         self.log.append(Executed_(source, index, raw))
         self.busy_until = now + duration
+        if not self.mcu.telemetry:
+            return b""
         tick = int((now - self.boot_time) * _MS) & 0xFFFFFFFF
         return self._send(M.Telemetry(index & 0xFFFFFFFF, raw[0], 0 if source == "stream" else 1, tick,
                                       int(duration * _MS), 0, 0))

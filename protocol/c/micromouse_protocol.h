@@ -13,7 +13,7 @@
 #include <stdint.h>
 
 /* ---- version and constants ----------------------------------------------------------- */
-#define MM_PROTOCOL_VERSION 0xA9712C0BUL  /* definitions hash, exchanged in hello/identify */
+#define MM_PROTOCOL_VERSION 0x3D1AA2D8UL  /* definitions hash, exchanged in hello/identify */
 #define MM_PROTOCOL_MAJOR 1u
 #define MM_SEQ_BITS 8u
 #define MM_MAX_PAYLOAD 240u
@@ -27,6 +27,7 @@
 #define MM_RTO_MIN_MS 100u
 #define MM_RTO_MAX_MS 2000u
 #define MM_RTO_INITIAL_MS 250u
+#define MM_NAK_HOLDOFF_MS 20u
 #define MM_FRAME_DELIMITER 0x00u
 #define MM_FRAME_OVERHEAD 8u  /* header + CRC */
 #define MM_MAX_BODY 248u  /* before COBS */

@@ -1,0 +1,297 @@
+"""Directed regression tests, one per fault case in PROTOCOL_NOTES.md: random search alone
+missed a real double-execution bug, so each case is pinned down by hand here."""
+
+import pytest
+
+from link_harness import Wire, split_frames
+from protocol import messages as M
+from protocol.definitions import ERROR_CODES, STATES, VERSION
+from protocol.errors import ProtocolError, ResumeError, VersionMismatchError
+from protocol.frames import crc32, encode_frame
+from protocol.link import (Connected, Executed, HostLink, LinkConfig, McuConfig, McuError, McuLink,
+                           McuReset, ProgramStored, SessionLost, Stopped)
+from protocol.opcodes import Motion, encode_motion
+
+CFG = LinkConfig(seq_bits=3, handshake_attempts=None)
+SLOW = McuConfig(stream_capacity=6, duration=lambda raw: 0.05)
+
+
+def connected(mcu_config=SLOW, config=CFG) -> Wire:
+    wire = Wire(HostLink(config), McuLink(config, mcu_config))
+    wire.host.connect()
+    wire.settle(limit=2, until=lambda: wire.host.state == "connected")
+    return wire
+
+
+def commands(n):
+    return [Motion("F", i % 63 + 1) for i in range(n)]
+
+
+def raw(n):
+    return [encode_motion(m) for m in commands(n)]
+
+
+def assert_exactly_once(wire, n):
+    wire.settle(limit=60, until=lambda: wire.host.executed == n)
+    assert wire.stream_log() == list(enumerate(raw(n)))
+
+
+def test_clean_stream_runs_everything_once():
+    wire = connected()
+    wire.host.stream(commands(40))
+    assert_exactly_once(wire, 40)
+    assert any(isinstance(e, Connected) for e in wire.events)
+    assert sum(e.end - e.first for e in wire.events if isinstance(e, Executed)) == 40
+
+
+def test_reset_after_ack_before_run_with_idle_host():
+    # notes bug 1: acked is not done; the host must notice the reset and resend.
+    wire = connected()
+    wire.host.stream(commands(5))
+    wire.tick()
+    wire.deliver("up", 10)                 # MCU buffers and acks all 5, runs none yet
+    wire.deliver("down", 10)
+    assert not wire.host._inflight and len(wire.mcu.buffer) == 4   # acked; one started, four wait
+    wire.down.clear()
+    wire.mcu.reset(wire.now)               # the reset notice is lost too
+    assert_exactly_once(wire, 5)
+    assert any(isinstance(e, McuReset) for e in wire.events)
+
+
+def test_lost_last_credit_ack_does_not_stall():
+    # notes bug 2: the ack carrying free space is lost; the periodic status repeats it.
+    wire = connected(McuConfig(stream_capacity=3, duration=lambda raw: 0.0))
+    wire.host.stream(commands(9))
+    for _ in range(40):
+        wire.tick(0.001)
+        wire.deliver("up", 10)
+        wire.down = [f for f in wire.down if M.from_frame(_decode(f[0])).__class__ not in (M.Ack,)]
+        wire.deliver("down", 10)
+    assert_exactly_once(wire, 9)
+
+
+def _decode(frame_bytes):
+    from protocol.frames import decode_frame
+    return decode_frame(frame_bytes[1:-1])
+
+
+def test_rebooted_mcu_does_not_rerun_a_command_whose_ack_was_lost():
+    # the seeded bug: the executed index is retained, so nothing runs twice.
+    wire = connected(McuConfig(stream_capacity=6, duration=lambda raw: 0.0))
+    wire.host.stream(commands(3))
+    wire.tick()
+    wire.deliver("up", 10)
+    wire.tick()                            # MCU runs all three
+    assert len(wire.stream_log()) == 3
+    wire.down.clear()                      # every ack, status and telemetry lost
+    wire.mcu.reset(wire.now)
+    wire.host.stream(commands(6)[3:])
+    assert_exactly_once(wire, 6)
+    assert wire.mcu.session != 1           # the rebooted MCU demanded (and got) a new session
+
+
+def test_repeated_resets_and_reset_during_handshake():
+    wire = connected()
+    wire.host.stream(commands(12))
+    for _ in range(4):
+        wire.tick(0.06)
+        wire.deliver("up", 3)
+        wire.deliver("down", 2)
+        wire.mcu.reset(wire.now)
+        wire.tick(0.3)
+        wire.deliver("up", 1)              # a hello gets in ... and the MCU resets again
+        wire.mcu.reset(wire.now)
+    assert_exactly_once(wire, 12)
+
+
+def test_cold_boot_refuses_to_guess():
+    wire = connected()
+    wire.host.stream(commands(4))
+    wire.tick()
+    wire.deliver("up", 10)
+    wire.mcu.reset(wire.now, cold=True)
+    with pytest.raises(ResumeError) as caught:
+        wire.settle(limit=5, until=lambda: False)
+    assert isinstance(caught.value, ProtocolError)
+
+
+def test_version_mismatch_names_both_versions():
+    config = CFG
+    wire = Wire(HostLink(config), McuLink(config, SLOW, version=0x12345678))
+    wire.host.connect()
+    with pytest.raises(VersionMismatchError) as caught:
+        wire.settle(limit=2, until=lambda: False)
+    assert f"{VERSION:08x}" in str(caught.value) and "12345678" in str(caught.value)
+    assert isinstance(caught.value, ConnectionError)
+
+
+def test_duplicates_and_reorder_across_sequence_wrap():
+    wire = connected(McuConfig(stream_capacity=40, duration=lambda raw: 0.0), LinkConfig(
+        seq_bits=3, stream_batch_max=1, handshake_attempts=None))
+    wire.host.stream(commands(30))
+    for step in range(60):
+        wire.tick(0.001)
+        if len(wire.up) >= 2:
+            wire.up[0], wire.up[1] = wire.up[1], wire.up[0]
+        if wire.up:
+            wire.up.insert(1, list(wire.up[0]))
+        wire.deliver("up", 3)
+        wire.deliver("down", 5)
+    assert_exactly_once(wire, 30)
+    assert wire.host._next_seq != 0 or wire.host.stats["sent_frames"] > 8  # wrapped at least once
+
+
+def test_bit_flips_truncation_and_garbage_between_frames():
+    wire = connected()
+    wire.host.stream(commands(20))
+    for step in range(80):
+        wire.tick(0.01)
+        if wire.up and step % 3 == 0:
+            data = bytearray(wire.up[0][0])
+            data[len(data) // 2] ^= 0x10
+            wire.up[0][0] = bytes(data)
+        if wire.up and step % 5 == 1:
+            wire.up[0][0] = wire.up[0][0][:5]
+        if step % 7 == 2:
+            wire.up.insert(0, [bytes([0x55]) * 600 + b"\x05\x14\x03", True])   # longer than a frame
+        wire.deliver("up", 2)
+        wire.deliver("down", 5)
+    assert_exactly_once(wire, 20)
+
+
+def test_dropped_delimiter_and_delimiter_inside_frame():
+    wire = connected()
+    wire.host.stream(commands(8))
+    wire.tick()
+    frame = wire.up[0][0]
+    wire.up[0][0] = frame[:-1]               # trailing delimiter lost: the next frame survives
+    wire.up.insert(1, [frame[:4] + b"\x00" + frame[5:], True])   # a byte turned into the delimiter
+    assert_exactly_once(wire, 8)
+
+
+def test_zero_credit_never_overflows_the_stream_buffer():
+    wire = connected(McuConfig(stream_capacity=2, duration=lambda raw: 0.2))
+    wire.host.stream(commands(10))
+    for _ in range(200):
+        wire.tick(0.01)
+        wire.deliver("up", 5)
+        wire.deliver("down", 5)
+        assert len(wire.mcu.buffer) <= 2
+    assert_exactly_once(wire, 10)
+    assert ERROR_CODES["stream_overflow"] not in wire.mcu.errors
+
+
+def test_stop_overtakes_a_full_window_and_discards_the_rest():
+    wire = connected(McuConfig(stream_capacity=6, duration=lambda raw: 0.1))
+    wire.host.stream(commands(30))
+    wire.settle(limit=0.15, until=lambda: len(wire.stream_log()) >= 1)
+    wire.host.stop()
+    wire.tick()
+    wire.drop("up")                          # the first stop is lost: it is repeated
+    wire.settle(limit=3, until=lambda: any(isinstance(e, Stopped) for e in wire.events))
+    ran = len(wire.stream_log())
+    stopped = next(e for e in wire.events if isinstance(e, Stopped))
+    assert stopped.executed == ran and stopped.discarded == 30 - ran and ran < 30
+    wire.settle(limit=2)
+    assert len(wire.stream_log()) == ran and wire.mcu.state == STATES["stopped"]
+    wire.host.stream(commands(3))            # streaming again reopens a session
+    wire.settle(limit=5, until=lambda: wire.host.executed == ran + 3)
+    assert [i for i, _ in wire.stream_log()] == list(range(ran + 3))
+
+
+def test_silent_host_in_stream_mode_stops_the_mcu_then_resumes():
+    wire = connected(McuConfig(stream_capacity=6, duration=lambda raw: 0.1))
+    wire.host.stream(commands(12))
+    wire.settle(limit=0.25, until=lambda: len(wire.stream_log()) >= 2)
+    ran_before = len(wire.stream_log())
+    for _ in range(30):                      # 1.5 s: nothing from the host arrives
+        wire.tick(0.05)
+        wire.up.clear()
+    assert wire.mcu.state == STATES["stopped"] and not wire.mcu.buffer
+    assert ERROR_CODES["host_silent"] in wire.mcu.errors
+    assert len(wire.stream_log()) <= ran_before + 6
+    assert_exactly_once(wire, 12)
+    assert any(isinstance(e, SessionLost) for e in wire.events)
+
+
+def _upload(wire, program):
+    wire.host.upload(program)
+    wire.settle(limit=5, until=lambda: any(isinstance(e, (ProgramStored, McuError)) for e in wire.events))
+
+
+def test_upload_and_run_program():
+    wire = connected(McuConfig(duration=lambda raw: 0.0))
+    program = b"".join(raw(300))
+    _upload(wire, program)
+    assert wire.mcu.program == program
+    wire.host.run(crc32(program))
+    wire.settle(limit=2, until=lambda: len([e for e in wire.mcu.log if e.source == "program"]) == 300)
+
+
+def test_reset_during_upload_keeps_old_program_and_restarts():
+    wire = connected(McuConfig(duration=lambda raw: 0.0))
+    old, new = b"\x01\x02\x03", b"".join(raw(400))
+    _upload(wire, old)
+    wire.events.clear()
+    wire.host.upload(new)
+    wire.tick()
+    wire.deliver("up", 2)                    # begin and one chunk
+    wire.mcu.reset(wire.now)
+    assert wire.mcu.program == old           # still valid: no verified commit yet
+    wire.settle(limit=10, until=lambda: any(isinstance(e, ProgramStored) for e in wire.events))
+    assert wire.mcu.program == new
+
+
+def test_power_loss_during_commit_is_atomic():
+    wire = connected(McuConfig(duration=lambda raw: 0.0))
+    old, new = b"\x01\x02\x03", b"\x05\x06"
+    _upload(wire, old)
+    wire.host.upload(new)
+    wire.tick()
+    wire.deliver("up", 2)                    # begin + chunk; the commit is in flight
+    wire.mcu.reset(wire.now)                 # power lost before commit is processed
+    wire.up.clear()
+    assert wire.mcu.program == old and wire.mcu.staging is None
+
+
+def _raw_upload(mcu, now, *messages):
+    seq = mcu.expected
+    out = b""
+    for m in messages:
+        out += mcu.feed(encode_frame(M.to_frame(m, seq=seq, session=mcu.session)), now)
+        seq = (seq + 1) % mcu.link.seq_mod
+    return [M.from_frame(_decode(f)) for f in split_frames(out)]
+
+
+@pytest.mark.parametrize("steps, code", [
+    ([M.UploadBegin(4, 0xDEAD), M.UploadChunk(0, b"abcd"), M.UploadCommit(0xDEAD)], "upload_crc_mismatch"),
+    ([M.UploadBegin(8, crc32(b"abcdefgh")), M.UploadChunk(4, b"efgh")], "upload_bad_offset"),
+    ([M.UploadBegin(8, crc32(b"abcdefgh")), M.UploadChunk(0, b"abcd"), M.UploadChunk(0, b"abcd")], "upload_bad_offset"),
+    ([M.UploadBegin(8, crc32(b"abcdefgh")), M.UploadChunk(0, b"abcd"), M.UploadCommit(crc32(b"abcdefgh"))], "upload_incomplete"),
+    ([M.UploadBegin(10**6, 0)], "upload_too_large"),
+    ([M.UploadCommit(0x1234)], "upload_not_begun"),
+    ([M.UploadChunk(0, b"x")], "upload_not_begun"),
+    ([M.Run(0x1234)], "no_program"),
+])
+def test_upload_faults_are_typed_errors_and_keep_the_old_program(steps, code):
+    wire = connected(McuConfig(duration=lambda raw: 0.0, program_capacity=1024))
+    _upload(wire, b"\x01\x02")
+    replies = _raw_upload(wire.mcu, wire.now, *steps)
+    errors = [r.code for r in replies if isinstance(r, M.Error)]
+    assert ERROR_CODES[code] in errors
+    assert wire.mcu.program == b"\x01\x02"
+
+
+def test_host_reconnect_while_program_runs():
+    wire = connected(McuConfig(duration=lambda raw: 0.01))
+    program = b"".join(raw(50))
+    _upload(wire, program)
+    wire.host.run(crc32(program))
+    wire.settle(limit=0.1, until=lambda: wire.mcu.program_pc is not None)
+    host2 = HostLink(CFG, first_session=100)   # a new host process connects mid-run
+    wire.host = host2
+    host2.connect()
+    wire.settle(limit=2, until=lambda: host2.state == "connected")
+    assert host2.identify.program_capacity > 0
+    wire.settle(limit=2, until=lambda: wire.mcu.program_pc is None)
+    assert [e.index for e in wire.mcu.log if e.source == "program"] == list(range(50))
