@@ -1,0 +1,104 @@
+"""``micromouse maze generate``: a perfect, braid, partial-braid or labyrinth maze from a seed.
+
+The same kind, size, seed and options always give the same maze. Without ``-o`` the maze is
+printed to stdout (text grid unless ``--format`` says otherwise); with ``-o`` the format
+comes from the suffix (``.txt``/``.maze``/``.map`` text, ``.maz`` binary, ``.num``) unless
+``--format`` names it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+
+KINDS = ("perfect", "braid", "partial-braid", "labyrinth")   # planner.generate.MAZE_KINDS
+FORMATS = ("text", "maz", "num")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``WxH`` (e.g. ``16x16``), each side 1..64."""
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not match:
+        raise argparse.ArgumentTypeError(f"size {text!r} is not WxH, e.g. 16x16")
+    width, height = int(match.group(1)), int(match.group(2))
+    if not (1 <= width <= 64 and 1 <= height <= 64):
+        raise argparse.ArgumentTypeError(f"size {width}x{height}: each side must be 1..64")
+    return width, height
+
+
+def parse_seed(text: str) -> int:
+    """A non-negative integer."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed {text!r} is not an integer") from None
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"seed {seed} is negative")
+    return seed
+
+
+def parse_fraction(text: str) -> float:
+    """A number in 0..1."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"braid fraction {text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"braid fraction {text} is outside 0..1")
+    return value
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("generate", help="generate a maze from a seed", description=__doc__)
+    parser.add_argument("--kind", choices=KINDS, default="perfect",
+                        help="perfect: a spanning tree; braid: no dead ends; partial-braid: "
+                             "a fraction of dead ends removed; labyrinth: one path, no branches "
+                             "(default: perfect)")
+    parser.add_argument("--size", type=parse_size, default=(16, 16), metavar="WxH",
+                        help="maze size, each side 1..64 (default: 16x16)")
+    parser.add_argument("--seed", type=parse_seed, default=0, help="random seed (default: 0)")
+    parser.add_argument("--contest", action="store_true",
+                        help="classic rules: start walled on three sides, centre 2x2 goal with "
+                             "one entrance, every post but the centre's touched by a wall")
+    parser.add_argument("--braid-fraction", type=parse_fraction, default=0.5, metavar="F",
+                        help="partial-braid: the fraction of dead ends removed, rounded half "
+                             "up (default: 0.5)")
+    parser.add_argument("-o", "--output", metavar="FILE",
+                        help="write the maze here (default: print it to stdout)")
+    parser.add_argument("--format", choices=FORMATS,
+                        help="file format (default: from the output suffix; text on stdout)")
+    parser.add_argument("--json", action="store_true",
+                        help="print a JSON summary (kind, size, seed, dead ends, path) instead "
+                             "of the maze")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from planner.formats import dump_maze, save_maze
+    from planner.generate import dead_ends, generate
+
+    width, height = args.size
+    maze = generate(args.kind, width, height, seed=args.seed, contest=args.contest,
+                    braid_fraction=args.braid_fraction)
+    if args.output is not None:
+        save_maze(maze, args.output, args.format)
+    elif not args.json:
+        data = dump_maze(maze, args.format or "text")
+        if (args.format or "text") == "text":
+            sys.stdout.write(data.decode("utf-8"))
+        else:
+            sys.stdout.flush()
+            sys.stdout.buffer.write(data)
+        return 0
+    if args.json:
+        from micromouse.output import print_json
+
+        summary = {"kind": args.kind, "size": [width, height], "seed": args.seed,
+                   "contest": args.contest,
+                   "dead_ends": dead_ends(maze, contest=args.contest),
+                   "path": args.output}
+        if args.kind == "partial-braid":
+            summary["braid_fraction"] = args.braid_fraction
+        print_json(summary)
+    return 0
