@@ -185,10 +185,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="about 30 s instead of several minutes")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--flips", type=int, metavar="N",
+                        help="single-bit flips to try (default 10.5 M, 0.3 M with --quick); "
+                             "31 M with no false accept bounds the rate below 1e-7 at 95%%")
     args = parser.parse_args(argv)
     q = args.quick
     report: dict = {"throughput": throughput(q), "efficiency": efficiency()}
-    report["single_bit_flips"] = single_bit_flips(300_000 if q else 10_500_000)
+    report["single_bit_flips"] = single_bit_flips(args.flips or (300_000 if q else 10_500_000))
     report["random_faults"] = random_faults(20_000 if q else 1_000_000)
     report["goodput"] = [goodput(baud, ber, 5000 if q else 20000, lat)
                          for baud in (115200, 921600) for ber in (0.0, 0.001, 0.01) for lat in (0.0, 0.016)]
