@@ -9,9 +9,13 @@ Kinds (``MAZE_KINDS``):
 * ``braid``: no dead ends; the perfect maze of the same seed with walls knocked out of each
   dead end (a random closed side each) until none is left. Needs at least 2x2.
 * ``partial-braid``: the same, stopping after ``k = floor(braid_fraction * D + 0.5)`` of the
-  perfect maze's ``D`` dead ends are gone (round half up, never banker's rounding). Exactly
-  ``D - k`` dead ends remain, except in the rare spot where the last removal can only join
-  two dead ends (e.g. 2x2 with fraction 0.5): then ``D - k - 1`` remain (``overshoot``).
+  perfect maze's ``D`` dead ends are gone (round half up, never banker's rounding;
+  :func:`removal_target`). The result is the perfect maze of the same seed with walls only
+  removed, and exactly ``D - k`` dead ends remain. The one exception is a perfect maze where
+  it cannot be done: every dead end left borders only dead ends, so the last removal must
+  join two (a 2x2 with fraction 0.5, most 2xN, a few 3x3 and 4x4, seen once in 4x6; never
+  seen with both sides >= 5 in 10^4 tries). After four fresh tries on the same tree, one
+  more is removed and ``D - k - 1`` remain.
 * ``labyrinth``: unicursal, one path from the start through every cell, no branches. Built
   as a Hamiltonian cycle (the contour of a uniform spanning tree on the half-resolution grid
   of 2x2 blocks, odd leftover rows/columns spliced in pairwise), cut open at the start so the
@@ -54,7 +58,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from planner.errors import InvalidMazeError
-from planner.maze import MAX_SIZE, MIN_SIZE, Cell, Maze, WallState, classic_goals
+from planner.maze import MAX_SIZE, MIN_SIZE, Maze, WallState, classic_goals
 
 MazeKind = Literal["perfect", "braid", "partial-braid", "labyrinth"]
 MAZE_KINDS: tuple[str, ...] = get_args(MazeKind)
