@@ -347,3 +347,8 @@ def test_cli_reports_impossible_contest_in_one_line(capsys: pytest.CaptureFixtur
     assert _main(["maze", "generate", "--kind", "braid", "--size", "4x4", "--contest"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("micromouse:") and "6x6" in err and "\n" not in err
+
+
+def test_cli_kinds_match_the_generator() -> None:
+    from micromouse import maze_generate
+    assert maze_generate.KINDS == MAZE_KINDS
