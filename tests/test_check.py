@@ -12,19 +12,8 @@ from planner.problems import (CODES, NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL,
                               WALL_DISAGREEMENT, Problem)
 from planner.search import reachable_cells
 from strategies import mazes
+from samples import CLEAN
 
-# A 4x4 maze with a corridor start and a centre 2x2 goal whose centre post is bare.
-CLEAN = """\
-o---o---o---o---o
-|               |
-o   o---o---o   o
-|   |       |   |
-o   o   o   o   o
-|   |       |   |
-o   o---o   o   o
-| S |           |
-o---o---o---o---o
-"""
 
 
 def codes(problems: tuple[Problem, ...]) -> list[str]:

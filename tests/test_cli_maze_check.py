@@ -14,20 +14,10 @@ import pytest
 from micromouse.cli import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR, main
 from planner.formats import dump_maze, parse_maze
 from planner.maze import Maze
+from samples import CLEAN
 
 ROOT = Path(__file__).resolve().parents[1]
 
-CLEAN = """\
-o---o---o---o---o
-|               |
-o   o---o---o   o
-|   |       |   |
-o   o   o   o   o
-|   |       |   |
-o   o---o   o   o
-| S |           |
-o---o---o---o---o
-"""
 
 
 @pytest.fixture
