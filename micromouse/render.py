@@ -55,7 +55,7 @@ def write_png(maze: Maze, path: str | Path, routes: Sequence[tuple[str, Route]] 
 
     horizontal = maze.horizontal_array()
     vertical = maze.vertical_array()
-    segments = {WallState.WALL: [], WallState.UNKNOWN: []}
+    segments: dict[WallState, list[list[tuple[int, int]]]] = {WallState.WALL: [], WallState.UNKNOWN: []}
     for y in range(maze.height + 1):
         for x in range(maze.width):
             state = WallState(horizontal[y, x])

@@ -117,7 +117,7 @@ class Maze:
     vertical: bytes = field(repr=False)
     start: Cell = (0, 0)
     goals: frozenset[Cell] = frozenset()
-    start_heading: Heading | None = None
+    start_heading: Heading = None  # type: ignore[assignment]  # None: face the open side
 
     def __post_init__(self) -> None:
         w, h = self.width, self.height
@@ -156,7 +156,7 @@ class Maze:
         return cls(width, height,
                    _frozen_walls(horizontal, (height + 1, width), "horizontal"),
                    _frozen_walls(vertical, (height, width + 1), "vertical"),
-                   start=start, goals=frozenset(goals), start_heading=start_heading)
+                   start=start, goals=frozenset(goals), start_heading=start_heading)  # type: ignore[arg-type]
 
     @classmethod
     def empty(cls, width: int, height: int, *, inner: WallState = WallState.OPEN,
