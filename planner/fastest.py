@@ -1,0 +1,621 @@
+"""The exact fastest-time planner, and the timing of any program.
+
+Geometry: a lattice of half cells. Cell ``(x, y)`` has its centre at ``(2x+1, 2y+1)``; wall
+midpoints are the lattice points with one even coordinate (``(2x, 2y+1)`` is the wall west
+of the cell, ``(2x+1, 2y)`` the wall south of it); posts (both even) are never visited.
+A pose is a lattice point and one of eight headings (0 = north, clockwise in 45 degree
+steps): orthogonal headings at cell centres, diagonal headings on wall midpoints, as in
+kerikun11's ``StepMapSlalom``. Every command is a walk of half steps through the lattice;
+it is possible where every wall midpoint it crosses is open:
+
+* ``F<k>``: 2k half steps ahead; ``F90``: ahead 2, aside 2 (centre to centre, one cell
+  across); ``F180``: ahead 2, aside 2, back 2; ``F45``: ahead 2, aside 1 (onto a wall,
+  heading diagonally); ``F135``: ahead 2, aside 2, back 1;
+* ``FS90``, the small search turn, is taken in the cell where the heading changes, like a
+  pivot: aside 2, to the side neighbour's centre. Physically it runs edge to edge inside
+  the cell; the half cell it runs out after the turn is the half cell the straight before
+  it did not need to run in, so the command's time is the turn's own and consecutive
+  corners (staircases) can be run without diagonals;
+* from a diagonal pose: ``D<n>`` n wall-to-wall steps; the 45 and 135 degree exits (the
+  reverse walks of the entries); ``FV90``: one diagonal step, then one at 90 degrees.
+
+The planner is Dijkstra over states (pose, speed, whether a straight just ended) whose
+edges are single commands weighted by the same :func:`planner.timing.duration` that
+:func:`time_program` uses, so ``time_program(plan.program) == plan.time_s`` exactly.
+A straight's exit speed is the entry speed of the command after it, which the state
+carries. The graph is built with numpy and searched with scipy's C Dijkstra.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from planner.commands import Command, Op, merge_straights
+from planner.errors import InvalidMazeError, NoRouteError, TimingModelError
+from planner.maze import Cell, Heading, Maze, WallState
+from planner.profiles import Profile, get_profile
+from planner.route import Route
+from planner.timing import MotionContext, TimingModel, duration, try_duration, turn_kind
+
+DIRS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
+"""Unit lattice vectors of the eight headings, north first, clockwise."""
+
+Pose = tuple[int, int, int]
+
+
+# --------------------------------------------------------------------------- geometry
+
+def _sign(op: Op) -> int:
+    return 1 if op.eighths > 0 else -1
+
+
+def _diag_step(x: int, y: int, d: int) -> list[tuple[int, int]]:
+    vx, vy = DIRS[d]
+    return [(vx, 0), (0, vy)] if x % 2 == 0 else [(0, vy), (vx, 0)]
+
+
+def command_steps(command: Command, pose: Pose) -> tuple[list[tuple[int, int]], int] | None:
+    """The half steps of ``command`` from ``pose`` and the heading after it, or ``None``
+    where the command cannot start at such a pose (a diagonal op at a cell centre, ...)."""
+    x, y, d = pose
+    op = command.op
+    along = d % 2 == 0
+    if op == Op.STOP:
+        return [], d
+    if along:
+        a = DIRS[d]
+        if op == Op.FORWARD:
+            return [a] * (2 * command.count), d
+        if op.is_pivot:
+            return [], (d + op.eighths) % 8
+        kind = turn_kind(op)
+        if kind is None or kind == "FV90":
+            return None
+        s = _sign(op)
+        c = DIRS[(d + 2 * s) % 8]
+        back = (-a[0], -a[1])
+        if kind == "FS90":
+            return [c, c], (d + 2 * s) % 8
+        if kind == "F90":
+            return [a, a, c, c], (d + 2 * s) % 8
+        if kind == "F180":
+            return [a, a, c, c, back, back], (d + 4) % 8
+        if kind == "F45":
+            return [a, a, c], (d + s) % 8
+        if kind == "F135":
+            return [a, a, c, c, back], (d + 3 * s) % 8
+        return None
+    kind = turn_kind(op)
+    if op == Op.DIAGONAL:
+        steps: list[tuple[int, int]] = []
+        px, py = x, y
+        for _ in range(command.count):
+            part = _diag_step(px, py, d)
+            steps += part
+            px, py = px + DIRS[d][0], py + DIRS[d][1]
+        return steps, d
+    if kind in ("F45", "F135"):
+        h1, h2 = _diag_step(x, y, d)
+        if kind == "F45":
+            end = DIRS.index(h2)
+            steps = [h1, h2, h2]
+        else:
+            back = (-h1[0], -h1[1])
+            end = DIRS.index(back)
+            steps = [h1, h2, h2, back, back]
+        change = (end - d) % 8
+        want = (op.eighths) % 8
+        return (steps, end) if change == want else None
+    if kind == "FV90":
+        s = _sign(op)
+        d2 = (d + 2 * s) % 8
+        first = _diag_step(x, y, d)
+        qx, qy = x + DIRS[d][0], y + DIRS[d][1]
+        return first + _diag_step(qx, qy, d2), d2
+    return None
+
+
+def lattice_open(maze: Maze) -> np.ndarray:
+    """``(2W+1, 2H+1)`` booleans: cell centres True, wall midpoints True when known open."""
+    w, h = maze.width, maze.height
+    grid = np.zeros((2 * w + 1, 2 * h + 1), bool)
+    grid[1::2, 1::2] = True
+    grid[1::2, 0::2] = (maze.horizontal_array() == WallState.OPEN).T
+    grid[0::2, 1::2] = (maze.vertical_array() == WallState.OPEN).T
+    return grid
+
+
+def trace(program: Iterable[Command], maze: Maze, start: Pose | None = None
+          ) -> tuple[list[tuple[int, int]], Pose]:
+    """The lattice points a program visits from ``start`` (default: the maze's start pose),
+    and its final pose. Raises :class:`InvalidMazeError` where it crosses a wall or a
+    command cannot start at its pose."""
+    grid = lattice_open(maze)
+    pose = start if start is not None else start_pose(maze)
+    points = [(pose[0], pose[1])]
+    for index, command in enumerate(program):
+        walk = command_steps(command, pose)
+        if walk is None:
+            raise InvalidMazeError(f"command {index + 1} ({command.text}) cannot start at pose {pose}")
+        steps, heading = walk
+        x, y = pose[0], pose[1]
+        for dx, dy in steps:
+            x, y = x + dx, y + dy
+            if not (0 <= x < grid.shape[0] and 0 <= y < grid.shape[1]) or not grid[x, y]:
+                raise InvalidMazeError(f"command {index + 1} ({command.text}) runs into a wall at half-cell point {(x, y)}")
+            points.append((x, y))
+        pose = (x, y, heading)
+    return points, pose
+
+
+def start_pose(maze: Maze) -> Pose:
+    x, y = maze.start
+    return (2 * x + 1, 2 * y + 1, 2 * int(maze.start_heading))
+
+
+def route_of(points: Sequence[tuple[int, int]], start_heading: Heading) -> Route:
+    """The cells whose centres a lattice walk passes, in order (a diagonal passes the cells
+    between its wall midpoints)."""
+    cells: list[Cell] = []
+    for x, y in points:
+        if x % 2 == 1 and y % 2 == 1:
+            cell = ((x - 1) // 2, (y - 1) // 2)
+            if not cells or cells[-1] != cell:
+                cells.append(cell)
+    return Route(tuple(cells), start_heading)
+
+
+# --------------------------------------------------------------------------- timing
+
+@dataclass(frozen=True)
+class ProgramTiming:
+    """A program's predicted time and each command's share."""
+
+    time_s: float
+    breakdown: tuple[tuple[Command, float], ...]
+    program: tuple[Command, ...]
+
+
+def time_program(program: Iterable[Command], model: TimingModel, *, diagonal_at: Sequence[bool] | None = None
+                 ) -> ProgramTiming:
+    """Time ``program`` under ``model``: from ``model.start_speed``; a straight exits at the
+    entry speed of the command after it (a turn's speed, rest before a pivot, STOP or
+    another straight, ``end_speed`` at the end); a STOP is appended when the program ends
+    faster than ``end_speed``. ``diagonal_at[i]``: command i starts on a diagonal (only
+    changes the braking rate of turns and STOP; derived from the commands when omitted)."""
+    commands = list(program)
+    if diagonal_at is None:
+        diagonal_at = _diagonal_flags(commands)
+    speed = model.start_speed
+    previous: Command | None = None
+    breakdown: list[tuple[Command, float]] = []
+    total = 0.0
+    for index, command in enumerate(commands):
+        following = commands[index + 1] if index + 1 < len(commands) else None
+        exit_ = model.entry_speed(following) if command.op.is_straight else 0.0
+        context = MotionContext(speed, exit_, previous, bool(diagonal_at[index]))
+        t = duration(command, context, model)
+        breakdown.append((command, t))
+        total += t
+        speed = model.exit_speed(command, speed, exit_)
+        previous = command
+    if speed > model.end_speed:
+        stop = Command(Op.STOP)
+        t = duration(stop, MotionContext(speed, 0.0, previous, bool(commands) and _ends_diagonal(commands)), model)
+        breakdown.append((stop, t))
+        commands.append(stop)
+        total += t
+    return ProgramTiming(total, tuple(breakdown), tuple(commands))
+
+
+def _diagonal_flags(commands: Sequence[Command]) -> list[bool]:
+    """Whether each command starts with a diagonal heading (from the heading changes)."""
+    flags = []
+    eighths = 0
+    for command in commands:
+        flags.append(eighths % 2 == 1)
+        eighths += command.op.eighths
+    return flags
+
+
+def _ends_diagonal(commands: Sequence[Command]) -> bool:
+    return sum(c.op.eighths for c in commands) % 2 == 1
+
+
+# --------------------------------------------------------------------------- the plan
+
+@dataclass(frozen=True)
+class FastestPlan:
+    """The fastest program from the start to a goal cell, its cells and its timing."""
+
+    route: Route
+    program: tuple[Command, ...]
+    time_s: float
+    breakdown: tuple[tuple[Command, float], ...]
+    profile: str
+    timing: str
+
+
+@dataclass(frozen=True)
+class _Edge:
+    op: Op
+    count: int
+    speed: float | None
+
+
+def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot") -> FastestPlan:
+    """The exact minimum-time program from the start (at its centre, facing
+    ``maze.start_heading``, at ``model.start_speed``) to the centre of any goal cell, using
+    only the profile's commands and known-open walls (unknown walls count as walls)."""
+    profile = get_profile(profile)
+    for op in profile.smooth_turns:
+        model.turn(turn_kind(op))  # raises when the model lacks a turn the profile uses
+    graph = _build_graph(maze.known(), model, profile)
+    return graph.solve()
+
+
+def fastest_on_route(maze: Maze, route: Route, model: TimingModel, profile: str | Profile = "pivot"
+                     ) -> FastestPlan:
+    """The fastest run of a given route: the planner on a maze whose only open walls are
+    the ones the route passes (how fast the BFS route can be run with the profile)."""
+    h = np.ones((maze.height + 1, maze.width), np.uint8)
+    v = np.ones((maze.height, maze.width + 1), np.uint8)
+    for a, b in zip(route.cells, route.cells[1:]):
+        if a[0] == b[0]:
+            h[max(a[1], b[1]), a[0]] = WallState.OPEN
+        else:
+            v[a[1], max(a[0], b[0])] = WallState.OPEN
+    corridor = Maze.from_arrays(h, v, start=maze.start, goals=maze.goals,
+                                start_heading=route.start_heading)
+    return plan_fastest(corridor, model, profile)
+
+
+# --------------------------------------------------------------------------- the graph
+
+_PAD = 3
+
+
+@lru_cache(maxsize=64)
+def _straight_table(model: TimingModel, op: Op, entry: float, exit_: float, kmax: int
+                    ) -> tuple[np.ndarray, tuple[float | None, ...]]:
+    """Best time of a straight of k = 0..kmax counts and the cruise speed to ask for."""
+    times = np.full(kmax + 1, np.inf)
+    speeds: list[float | None] = [None] * (kmax + 1)
+    diag = op == Op.DIAGONAL
+    top = model.straight(op).top_speed
+    for k in range(1, kmax + 1):
+        for v in reversed(model.cruise_speeds(op)):  # ties go to the fastest (default) speed
+            ask = None if v is None or min(v, top) == top else v
+            t = try_duration(Command(op, k, ask), MotionContext(entry, exit_, None, diag), model)
+            if t < times[k]:
+                times[k] = t
+                speeds[k] = ask
+    return times, tuple(speeds)
+
+
+def _runs_forward(a: np.ndarray) -> np.ndarray:
+    """For each element, the number of consecutive True from it onwards along axis 1."""
+    r = a[:, ::-1]
+    c = np.cumsum(r, axis=1)
+    m = np.maximum.accumulate(np.where(r, 0, c), axis=1)
+    return (c - m)[:, ::-1]
+
+
+@lru_cache(maxsize=16)
+def _diagonal_lines(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Index arrays to read the lattice along its diagonals: for NE (x - y constant) and SE
+    (x + y constant), a (lines, gx) array of flat indices (-1 outside) ordered by x."""
+    xs = np.arange(gx)
+    ne_k = np.arange(-(gy - 1), gx)[:, None]          # x - y = k
+    ne_y = xs[None, :] - ne_k
+    ne = np.where((ne_y >= 0) & (ne_y < gy), xs[None, :] * gy + ne_y, -1)
+    se_k = np.arange(0, gx + gy - 1)[:, None]         # x + y = k
+    se_y = se_k - xs[None, :]
+    se = np.where((se_y >= 0) & (se_y < gy), xs[None, :] * gy + se_y, -1)
+    return ne, ne >= 0, se, se >= 0
+
+
+def _lattice_runs(grid: np.ndarray) -> list[np.ndarray]:
+    """For each heading d, the number of consecutive open lattice points ahead of each point."""
+    gx, gy = grid.shape
+    runs: list[np.ndarray] = [None] * 8  # type: ignore[list-item]
+    pad = np.zeros((gx + 2, gy + 2), bool)
+    pad[1:-1, 1:-1] = grid
+    north = _runs_forward(pad)                      # along +y
+    south = _runs_forward(pad[:, ::-1])[:, ::-1]    # along -y
+    east = _runs_forward(pad.T).T
+    west = _runs_forward(pad.T[:, ::-1])[:, ::-1].T
+    runs[0] = north[1:-1, 2:]
+    runs[4] = south[1:-1, :-2]
+    runs[2] = east[2:, 1:-1]
+    runs[6] = west[:-2, 1:-1]
+    ne, ne_ok, se, se_ok = _diagonal_lines(gx, gy)
+    flat = np.append(grid.ravel(), False)
+    for d, lines, ok, forward in ((1, ne, ne_ok, True), (5, ne, ne_ok, False),
+                                  (3, se, se_ok, True), (7, se, se_ok, False)):
+        values = flat[lines]
+        counts = _runs_forward(values) if forward else _runs_forward(values[:, ::-1])[:, ::-1]
+        # the run ahead of a point is the run starting at the next point on its line
+        ahead = np.zeros_like(counts)
+        if forward:
+            ahead[:, :-1] = counts[:, 1:]
+        else:
+            ahead[:, 1:] = counts[:, :-1]
+        out = np.zeros(gx * gy, np.int64)
+        out[lines[ok]] = ahead[ok]
+        runs[d] = out.reshape(gx, gy)
+    return runs
+
+
+class _Graph:
+    """The state graph of one (maze, model, profile) and its solution."""
+
+    def __init__(self, maze: Maze, model: TimingModel, profile: Profile) -> None:
+        self.maze, self.model, self.profile = maze, model, profile
+        self.gx, self.gy = 2 * maze.width + 1, 2 * maze.height + 1
+        self.nodes = self.gx * self.gy * 8
+        self.src: list[np.ndarray] = []
+        self.dst: list[np.ndarray] = []
+        self.weight: list[np.ndarray] = []
+        self.layers: dict[tuple[int, float], int] = {}
+        self.terminal: list[np.ndarray] = []
+        self.collapsed = False
+        self.start_layer: tuple[int, float] = (0, 0.0)
+
+    def layer(self, after_straight: int, speed: float) -> int:
+        key = (after_straight, speed)
+        if key not in self.layers:
+            self.layers[key] = len(self.layers)
+        return self.layers[key]
+
+    def add(self, src: np.ndarray, dst: np.ndarray, weight: np.ndarray | float) -> None:
+        if len(src):
+            self.src.append(src)
+            self.dst.append(dst)
+            self.weight.append(np.broadcast_to(np.asarray(weight, float), src.shape))
+
+    def solve(self) -> FastestPlan:
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        maze, model = self.maze, self.model
+        n = self.nodes * len(self.layers)
+        start = self.layers[self.start_layer] * self.nodes + self.node(*start_pose(maze))
+        src = np.concatenate(self.src) if self.src else np.zeros(0, np.int64)
+        dst = np.concatenate(self.dst) if self.dst else np.zeros(0, np.int64)
+        weight = np.concatenate(self.weight) if self.weight else np.zeros(0)
+        matrix = csr_matrix((weight, (src, dst)), shape=(n, n))
+        dist, pred = dijkstra(matrix, directed=True, indices=start, return_predecessors=True)
+        terminal = np.concatenate(self.terminal)
+        best = terminal[np.argmin(dist[terminal])] if len(terminal) else -1
+        if best < 0 or not np.isfinite(dist[best]):
+            raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
+                               f"with the {self.profile.name} profile")
+        states = [int(best)]
+        while states[-1] != start:
+            states.append(int(pred[states[-1]]))
+        states.reverse()
+        program = self.commands(states, dist)
+        if self.collapsed:
+            program = merge_straights(program)
+        timing = time_program(program, model)
+        if not math.isclose(timing.time_s, float(dist[best]), rel_tol=1e-9, abs_tol=1e-9):
+            raise TimingModelError(f"internal: planned {dist[best]} s but the program times {timing.time_s} s")
+        points, _ = trace(timing.program, maze)
+        return FastestPlan(route_of(points, maze.start_heading), timing.program, timing.time_s,
+                           timing.breakdown, self.profile.name, model.name)
+
+    def node(self, x: int, y: int, d: int) -> int:
+        return (x * self.gy + y) * 8 + d
+
+    def unpack(self, state: int) -> tuple[Pose, tuple[int, float]]:
+        layer, node = divmod(state, self.nodes)
+        p, d = divmod(node, 8)
+        x, y = divmod(p, self.gy)
+        key = next(k for k, v in self.layers.items() if v == layer)
+        return (x, y, d), key
+
+    def commands(self, states: Sequence[int], dist: np.ndarray) -> tuple[Command, ...]:
+        """Recover the command of each step of the state path (by pose and weight)."""
+        program: list[Command] = []
+        for a, b in zip(states, states[1:]):
+            (pa, la), (pb, lb) = self.unpack(a), self.unpack(b)
+            step = float(dist[b] - dist[a])
+            program.append(self.edge_command(pa, la, pb, lb, step))
+        return tuple(program)
+
+    def edge_command(self, pa: Pose, la: tuple[int, float], pb: Pose, lb: tuple[int, float],
+                     step: float) -> Command:
+        model = self.model
+        u = la[1]
+        diag = pa[2] % 2 == 1
+        best: tuple[float, Command] | None = None
+        if pa[2] == pb[2] and (pa[0], pa[1]) != (pb[0], pb[1]):
+            op = Op.DIAGONAL if diag else Op.FORWARD
+            k = max(abs(pb[0] - pa[0]), abs(pb[1] - pa[1])) // (1 if diag else 2)
+            _, speeds = _straight_table(model, op, u, lb[1], k)
+            return Command(op, k, speeds[k])
+        for op in self.profile.ops:
+            if op.is_straight:
+                continue
+            command = Command(op)
+            walk = command_steps(command, pa)
+            if walk is None or walk[1] != pb[2] or model.exit_speed(command, u, 0.0) != lb[1]:
+                continue
+            x = pa[0] + sum(s[0] for s in walk[0])
+            y = pa[1] + sum(s[1] for s in walk[0])
+            if (x, y) != (pb[0], pb[1]):
+                continue
+            t = try_duration(command, MotionContext(u, 0.0, None, diag), model)
+            if best is None or abs(t - step) < abs(best[0] - step):
+                best = (t, command)
+        if best is None:
+            raise TimingModelError(f"internal: no command from {pa} to {pb}")
+        return best[1]
+
+
+def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
+    g = _Graph(maze, model, profile)
+    gx, gy = g.gx, g.gy
+    grid = lattice_open(maze)
+    pad = np.zeros((gx + 2 * _PAD, gy + 2 * _PAD), bool)
+    pad[_PAD:-_PAD, _PAD:-_PAD] = grid
+    pad_flat = pad.ravel()
+    py_ = gy + 2 * _PAD
+
+    xs, ys = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
+    centres = ((xs % 2 == 1) & (ys % 2 == 1)).ravel()
+    walls = ((xs + ys) % 2 == 1).ravel() & grid.ravel()
+    p_all = np.arange(gx * gy)
+    q_all = (xs.ravel() + _PAD) * py_ + (ys.ravel() + _PAD)
+    classes = {
+        "centre": np.flatnonzero(centres),
+        "vwall": np.flatnonzero(walls & (xs.ravel() % 2 == 0)),
+        "hwall": np.flatnonzero(walls & (ys.ravel() % 2 == 0)),
+    }
+    representative = {"centre": (1, 1), "vwall": (2, 1), "hwall": (1, 2)}
+
+    ops = profile.ops
+    turn_ops = [op for op in profile.smooth_turns]
+    pivots = [op for op in (Op.PIVOT_LEFT, Op.PIVOT_RIGHT, Op.PIVOT_AROUND) if op in ops]
+    has_diag = Op.DIAGONAL in ops or any(turn_kind(op) in ("F45", "F135", "FV90") for op in turn_ops)
+    turn_speed = {op: model.turn(turn_kind(op)).speed for op in turn_ops}
+    speeds_used = set(turn_speed.values())
+    collapsed = (not pivots and len(speeds_used) <= 1
+                 and speeds_used <= {model.start_speed} and model.start_speed == model.end_speed)
+    g.collapsed = collapsed
+    goal_nodes = np.array([g.node(2 * x + 1, 2 * y + 1, 0) for x, y in maze.goals], np.int64)
+    goal_states_along = (goal_nodes[:, None] + np.array([0, 2, 4, 6])[None, :]).ravel()
+
+    # layers: free states by speed, after-straight states by exit speed
+    if collapsed:
+        v = model.start_speed
+        free_speeds = [v]
+        after_speeds: list[float] = []
+        g.start_layer = (0, v)
+        g.layer(0, v)
+    else:
+        free_speeds = sorted({model.start_speed, 0.0} | speeds_used)
+        after_speeds = sorted(set(turn_speed.values()) | ({0.0} if pivots else set()) | {model.end_speed})
+        for s in free_speeds:
+            g.layer(0, s)
+        for s in after_speeds:
+            g.layer(1, s)
+        g.start_layer = (0, model.start_speed)
+    nodes = g.nodes
+    for (flag, s), layer in g.layers.items():
+        if flag == 0 and s <= model.end_speed:
+            g.terminal.append(layer * nodes + goal_states_along)
+        if flag == 1 and s == model.end_speed:
+            g.terminal.append(layer * nodes + goal_states_along)
+
+    def offsets(steps: list[tuple[int, int]]) -> tuple[list[int], int]:
+        x = y = 0
+        checks = []
+        for dx, dy in steps:
+            x, y = x + dx, y + dy
+            checks.append(x * py_ + y)
+        return checks, x * gy + y
+
+    # ---- turns (smooth): group ops with the same walk and exit speed, keep the cheapest
+    for cls, start_points in classes.items():
+        if not len(start_points):
+            continue
+        rx, ry = representative[cls]
+        headings = (0, 2, 4, 6) if cls == "centre" else (1, 3, 5, 7)
+        for d in headings:
+            groups: dict[tuple, list[Op]] = {}
+            for op in turn_ops:
+                walk = command_steps(Command(op), (rx, ry, d))
+                if walk is None:
+                    continue
+                key = (tuple(walk[0]), walk[1])
+                groups.setdefault(key, []).append(op)
+            for (steps, d_end), group in groups.items():
+                checks, end = offsets(list(steps))
+                q0 = q_all[start_points]
+                ok = np.ones(len(start_points), bool)
+                for c in checks:
+                    ok &= pad_flat[q0 + c]
+                if not ok.any():
+                    continue
+                p0 = p_all[start_points[ok]]
+                src_nodes = p0 * 8 + d
+                dst_nodes = (p0 + end) * 8 + d_end
+                diag = d % 2 == 1
+                for v_out in sorted({turn_speed[op] for op in group}):
+                    members = [op for op in group if turn_speed[op] == v_out]
+                    dst_layer = g.layers[(0, v_out)]
+                    sources = [(g.layers[(0, u)], u) for u in free_speeds]
+                    if not collapsed and v_out in after_speeds:
+                        sources.append((g.layers[(1, v_out)], v_out))
+                    for src_layer, u in sources:
+                        w = min(try_duration(Command(op), MotionContext(u, 0.0, None, diag), model)
+                                for op in members)
+                        if math.isfinite(w):
+                            g.add(src_layer * nodes + src_nodes, dst_layer * nodes + dst_nodes, w)
+
+    # ---- pivots and STOP (at cell centres; STOP also on diagonals)
+    centre_p = p_all[classes["centre"]]
+    if not collapsed:
+        rest = g.layers[(0, 0.0)]
+        for d in (0, 2, 4, 6):
+            for op in pivots:
+                d_end = (d + op.eighths) % 8
+                sources = [(g.layers[(0, u)], u) for u in free_speeds]
+                if (1, 0.0) in g.layers:
+                    sources.append((g.layers[(1, 0.0)], 0.0))
+                for src_layer, u in sources:
+                    w = try_duration(Command(op), MotionContext(u, 0.0, None, False), model)
+                    g.add(src_layer * nodes + centre_p * 8 + d, rest * nodes + centre_p * 8 + d_end, w)
+        wall_p = p_all[np.concatenate([classes["vwall"], classes["hwall"]])]
+        for d in range(8):
+            points = centre_p if d % 2 == 0 else wall_p
+            if d % 2 == 1 and not has_diag:
+                continue
+            for u in free_speeds:
+                if u > 0:
+                    w = try_duration(Command(Op.STOP), MotionContext(u, 0.0, None, d % 2 == 1), model)
+                    g.add(g.layers[(0, u)] * nodes + points * 8 + d, rest * nodes + points * 8 + d, w)
+
+    # ---- straights
+    runs = _lattice_runs(grid)
+    straight_ops = [Op.FORWARD] + ([Op.DIAGONAL] if Op.DIAGONAL in ops else [])
+    for op in straight_ops:
+        diag = op == Op.DIAGONAL
+        for d in ((1, 3, 5, 7) if diag else (0, 2, 4, 6)):
+            points = p_all[np.concatenate([classes["vwall"], classes["hwall"]])] if diag else centre_p
+            r = runs[d].ravel()[points]
+            counts = r if diag else r // 2
+            have = counts > 0
+            if not have.any():
+                continue
+            starts, counts = points[have], counts[have]
+            kmax = int(counts.max())
+            total = int(counts.sum())
+            rep_start = np.repeat(starts, counts)
+            k = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts) + 1
+            dx, dy = DIRS[d]
+            step = (dx * gy + dy) * (1 if diag else 2)
+            src_nodes = rep_start * 8 + d
+            dst_nodes = (rep_start + k * step) * 8 + d
+            if collapsed:
+                v = model.start_speed
+                times, _ = _straight_table(model, op, v, v, kmax)
+                layer = g.layers[(0, v)]
+                g.add(layer * nodes + src_nodes, layer * nodes + dst_nodes, times[k])
+                continue
+            for u in free_speeds:
+                for w_exit in after_speeds:
+                    times, _ = _straight_table(model, op, u, w_exit, kmax)
+                    weights = times[k]
+                    fine = np.isfinite(weights)
+                    if fine.any():
+                        g.add(g.layers[(0, u)] * nodes + src_nodes[fine],
+                              g.layers[(1, w_exit)] * nodes + dst_nodes[fine], weights[fine])
+    return g

@@ -1,0 +1,392 @@
+"""The timing model: how long each motion Command takes, in a plain TOML file.
+
+One function, :func:`duration`, answers "how long does this command take here?" for the
+fastest-time planner today and for the sim, the emulator and calibration later, so they
+cannot disagree. *Here* is a :class:`MotionContext`: the speed the mouse enters the command
+with, the speed it must leave a straight with (the entry speed of whatever comes next) and
+the previous command.
+
+The model, every part a named number that calibration can fit:
+
+* straights (``F`` orthogonal cells, ``D`` diagonal half-cell-diagonal segments) run a
+  trapezoid, or a triangle when too short, from the entry to the exit speed under one
+  acceleration and a top speed per kind; a straight may ask for a lower cruise speed
+  (``Command.speed``, one of the finite set ``speeds``);
+* each smooth turn kind (FS90, F90, F180, F45, F135, FV90) takes ``time_s`` when run at its
+  ``speed``, and ``time_s * speed / v`` at another speed ``v``, plus ``legs_m`` of straight
+  line inside the command run at that speed; entering a turn at another speed (from a
+  standstill, from a turn of another speed) costs the time to change speed, ``|dv| / a``;
+* pivot turns take ``pivot90_s`` / ``pivot180_s`` at rest (braking first costs ``v / a``);
+* ``STOP`` brakes to rest, ``v / a``;
+* every command costs a fixed ``overhead_s`` on top;
+* a run starts at ``start_speed`` and ends at no more than ``end_speed`` (0 = at rest; the
+  kerikun cost model starts and ends its straights at the turn speed).
+
+Units: metres, seconds, m/s, m/s^2. Presets live in ``planner/timing_presets/*.toml``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field, fields
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Mapping
+
+from planner.commands import Command, Op
+from planner.errors import TimingModelError
+
+PRESET_DIR = Path(__file__).with_name("timing_presets")
+FORMAT_VERSION = 1
+
+TURN_KINDS = ("FS90", "F90", "F180", "F45", "F135", "FV90")
+"""The smooth turn kinds, each covering its left and right Op."""
+
+_KIND_OF_OP = {
+    Op.SEARCH90_LEFT: "FS90", Op.SEARCH90_RIGHT: "FS90",
+    Op.TURN90_LEFT: "F90", Op.TURN90_RIGHT: "F90",
+    Op.TURN180_LEFT: "F180", Op.TURN180_RIGHT: "F180",
+    Op.TURN45_LEFT: "F45", Op.TURN45_RIGHT: "F45",
+    Op.TURN135_LEFT: "F135", Op.TURN135_RIGHT: "F135",
+    Op.V90_LEFT: "FV90", Op.V90_RIGHT: "FV90",
+}
+
+
+def turn_kind(op: Op) -> str | None:
+    """The smooth turn kind of ``op`` ("F90", ...), ``None`` for straights, pivots, STOP."""
+    return _KIND_OF_OP.get(op)
+
+
+@dataclass(frozen=True)
+class Straight:
+    """One kind of straight: acceleration (= deceleration) and top speed."""
+
+    accel: float      # m/s^2; inf = speed changes are instantaneous
+    top_speed: float  # m/s
+
+
+@dataclass(frozen=True)
+class Turn:
+    """One smooth turn kind: its time when run at ``speed``; ``legs_m`` of straight line inside
+    the command (run at the same speed)."""
+
+    time_s: float
+    speed: float
+    legs_m: float = 0.0
+
+    def time_at(self, speed: float) -> float:
+        """The turn's time at another speed: a fixed path, so time scales as 1 / speed."""
+        return (self.time_s * self.speed + self.legs_m) / speed
+
+
+@dataclass(frozen=True)
+class MotionContext:
+    """Where a command runs: entry speed, the exit speed asked of a straight, the previous
+    command (``None`` at the start of a run), and whether the mouse is on a diagonal."""
+
+    entry_speed: float = 0.0
+    exit_speed: float = 0.0
+    previous: Command | None = None
+    diagonal: bool = False
+
+
+@dataclass(frozen=True)
+class TimingModel:
+    """A complete timing model. Build from TOML with :func:`load_timing` / :func:`from_dict`."""
+
+    name: str
+    cell_m: float
+    orthogonal: Straight
+    diagonal: Straight
+    turns: tuple[tuple[str, Turn], ...]
+    pivot90_s: float
+    pivot180_s: float
+    start_speed: float = 0.0
+    end_speed: float = 0.0
+    speeds: tuple[float, ...] = ()
+    overhead_s: float = 0.0
+    description: str = ""
+    _turn_map: Mapping[str, Turn] = field(init=False, repr=False, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "turns", tuple((str(k), t) for k, t in self.turns))
+        object.__setattr__(self, "speeds", tuple(sorted(float(v) for v in self.speeds)))
+        object.__setattr__(self, "_turn_map", dict(self.turns))
+        _validate(self)
+
+    def turn(self, kind: str) -> Turn:
+        try:
+            return self._turn_map[kind]
+        except KeyError:
+            raise TimingModelError(f"timing model {self.name!r} has no {kind} turn") from None
+
+    def has_turn(self, kind: str) -> bool:
+        return kind in self._turn_map
+
+    def straight(self, op: Op) -> Straight:
+        return self.diagonal if op == Op.DIAGONAL else self.orthogonal
+
+    def segment_m(self, op: Op) -> float:
+        """Length of one count of a straight: a cell, or half a cell diagonal (cell / sqrt 2)."""
+        return self.cell_m / math.sqrt(2.0) if op == Op.DIAGONAL else self.cell_m
+
+    def entry_speed(self, command: Command | None) -> float:
+        """The speed ``command`` wants to be entered with: a turn its speed, the end of the run
+        (``None``) the end speed, anything else rest. A straight before it exits at this."""
+        if command is None:
+            return self.end_speed
+        kind = turn_kind(command.op)
+        return self.turn(kind).speed if kind else 0.0
+
+    def exit_speed(self, command: Command, entry: float, exit_: float) -> float:
+        """The speed after ``command``."""
+        if command.op.is_straight:
+            return exit_
+        kind = turn_kind(command.op)
+        return self.turn(kind).speed if kind else 0.0
+
+    def cruise_speeds(self, op: Op) -> tuple[float | None, ...]:
+        """The cruise speeds a straight may ask for: ``speeds`` or just the default (None)."""
+        return self.speeds if self.speeds else (None,)
+
+
+def _validate(model: TimingModel) -> None:
+    def positive(name: str, value: float, allow_inf: bool = False) -> None:
+        if not (value > 0) or (math.isinf(value) and not allow_inf) or math.isnan(value):
+            raise TimingModelError(f"timing model {model.name!r}: {name} must be a positive number, not {value}")
+
+    positive("cell_m", model.cell_m)
+    for label, s in (("orthogonal", model.orthogonal), ("diagonal", model.diagonal)):
+        positive(f"{label}.accel", s.accel, allow_inf=True)
+        positive(f"{label}.top_speed", s.top_speed)
+    positive("pivot90_s", model.pivot90_s)
+    positive("pivot180_s", model.pivot180_s)
+    for kind, turn in model.turns:
+        if kind not in TURN_KINDS:
+            raise TimingModelError(f"timing model {model.name!r}: unknown turn kind {kind!r} (known: {', '.join(TURN_KINDS)})")
+        positive(f"turns.{kind}.time_s", turn.time_s)
+        positive(f"turns.{kind}.speed", turn.speed)
+        if not (turn.legs_m >= 0) or math.isinf(turn.legs_m):
+            raise TimingModelError(f"timing model {model.name!r}: turns.{kind}.legs_m must be >= 0")
+    for v in model.speeds:
+        positive("speeds", v)
+    for name in ("start_speed", "end_speed", "overhead_s"):
+        value = getattr(model, name)
+        if not (value >= 0) or math.isinf(value):
+            raise TimingModelError(f"timing model {model.name!r}: {name} must be a finite number >= 0, not {value}")
+
+
+# --------------------------------------------------------------------------- physics
+
+def straight_time(distance: float, entry: float, exit_: float, accel: float, top: float) -> float:
+    """Minimum time over ``distance`` from speed ``entry`` to ``exit_`` with acceleration
+    (and deceleration) ``accel`` and speed cap ``top`` (raised to ``entry``/``exit_`` if
+    below them); ``inf`` when the distance is too short to change speed that much.
+
+    With ``entry == exit_ == vs`` this is kerikun11's formula exactly: a triangle
+    ``2 (sqrt(vs^2 + a d) - vs) / a`` below ``d = (vm^2 - vs^2) / a``, else the trapezoid
+    ``(a d + (vm - vs)^2) / (a vm)``.
+    """
+    top = max(top, entry, exit_)
+    if math.isinf(accel):
+        return distance / top
+    if 2.0 * accel * distance < abs(exit_ * exit_ - entry * entry) * (1 - 1e-12):
+        return math.inf
+    if entry == exit_:
+        vs = entry
+        if distance < (top * top - vs * vs) / accel:
+            return 2.0 * (math.sqrt(vs * vs + accel * distance) - vs) / accel
+        return (accel * distance + (top - vs) ** 2) / (accel * top)
+    peak2 = (2.0 * accel * distance + entry * entry + exit_ * exit_) / 2.0
+    if peak2 <= top * top:
+        peak = math.sqrt(max(peak2, entry * entry, exit_ * exit_))
+        return (2.0 * peak - entry - exit_) / accel
+    ramps = (2.0 * top * top - entry * entry - exit_ * exit_) / (2.0 * accel)
+    return (2.0 * top - entry - exit_) / accel + (distance - ramps) / top
+
+
+def try_duration(command: Command, context: MotionContext, model: TimingModel) -> float:
+    """:func:`duration`, but ``inf`` instead of an error for a straight too short to change
+    speed as asked (the planner skips such moves)."""
+    op = command.op
+    u = context.entry_speed
+    if op.is_straight:
+        straight = model.straight(op)
+        top = straight.top_speed if command.speed is None else min(command.speed, straight.top_speed)
+        t = straight_time(command.count * model.segment_m(op), u, context.exit_speed,
+                          straight.accel, top)
+        return t + model.overhead_s
+    accel = (model.diagonal if context.diagonal else model.orthogonal).accel
+    kind = turn_kind(op)
+    if kind is not None:
+        turn = model.turn(kind)
+        return turn.time_at(turn.speed) + _change(u, turn.speed, accel) + model.overhead_s
+    if op == Op.STOP:
+        return _change(u, 0.0, accel) + model.overhead_s
+    base = model.pivot180_s if op == Op.PIVOT_AROUND else model.pivot90_s
+    return base + _change(u, 0.0, accel) + model.overhead_s
+
+
+def _change(u: float, v: float, accel: float) -> float:
+    return 0.0 if u == v or math.isinf(accel) else abs(u - v) / accel
+
+
+def duration(command: Command, context: MotionContext, model: TimingModel) -> float:
+    """Seconds ``command`` takes in ``context`` under ``model``.
+
+    Raises :class:`TimingModelError` for a straight too short for the speed change asked
+    or a turn kind the model lacks."""
+    t = try_duration(command, context, model)
+    if math.isinf(t):
+        raise TimingModelError(
+            f"{command.text}: {command.count * model.segment_m(command.op):.3f} m is too short to go "
+            f"from {context.entry_speed:g} to {context.exit_speed:g} m/s under {model.name!r}")
+    return t
+
+
+# --------------------------------------------------------------------------- files
+
+def from_dict(data: Mapping[str, Any], *, name: str | None = None) -> TimingModel:
+    """A model from the parsed TOML table (see the presets for the layout)."""
+    try:
+        version = data.get("format", FORMAT_VERSION)
+        if version != FORMAT_VERSION:
+            raise TimingModelError(f"timing model format {version} is not {FORMAT_VERSION}")
+        known = {"format", "name", "description", "cell_m", "start_speed", "end_speed", "speeds",
+                 "overhead_s", "orthogonal", "diagonal", "pivot", "turns"}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise TimingModelError(f"unknown timing model key {unknown[0]!r}")
+
+        def straight(table: Mapping[str, Any], label: str) -> Straight:
+            extra = sorted(set(table) - {"accel", "top_speed"})
+            if extra:
+                raise TimingModelError(f"unknown key {label}.{extra[0]}")
+            return Straight(float(table["accel"]), float(table["top_speed"]))
+
+        turns = []
+        for kind, table in data.get("turns", {}).items():
+            extra = sorted(set(table) - {"time_s", "speed", "legs_m"})
+            if extra:
+                raise TimingModelError(f"unknown key turns.{kind}.{extra[0]}")
+            turns.append((kind, Turn(float(table["time_s"]), float(table["speed"]),
+                                     float(table.get("legs_m", 0.0)))))
+        pivot = data["pivot"]
+        return TimingModel(
+            name=str(data.get("name", name or "unnamed")),
+            description=str(data.get("description", "")),
+            cell_m=float(data["cell_m"]),
+            orthogonal=straight(data["orthogonal"], "orthogonal"),
+            diagonal=straight(data["diagonal"], "diagonal"),
+            turns=tuple(turns),
+            pivot90_s=float(pivot["time90_s"]),
+            pivot180_s=float(pivot["time180_s"]),
+            start_speed=float(data.get("start_speed", 0.0)),
+            end_speed=float(data.get("end_speed", 0.0)),
+            speeds=tuple(float(v) for v in data.get("speeds", ())),
+            overhead_s=float(data.get("overhead_s", 0.0)),
+        )
+    except KeyError as error:
+        raise TimingModelError(f"timing model {name or ''} lacks the key {error.args[0]!r}".replace("  ", " ")) from None
+    except (TypeError, ValueError, AttributeError) as error:
+        if isinstance(error, TimingModelError):
+            raise
+        raise TimingModelError(f"timing model {name or ''}: {error}".replace("  ", " ")) from None
+
+
+def to_dict(model: TimingModel) -> dict[str, Any]:
+    """The TOML table of ``model`` (inverse of :func:`from_dict`)."""
+    return {
+        "format": FORMAT_VERSION,
+        "name": model.name,
+        "description": model.description,
+        "cell_m": model.cell_m,
+        "start_speed": model.start_speed,
+        "end_speed": model.end_speed,
+        "speeds": list(model.speeds),
+        "overhead_s": model.overhead_s,
+        "orthogonal": {"accel": model.orthogonal.accel, "top_speed": model.orthogonal.top_speed},
+        "diagonal": {"accel": model.diagonal.accel, "top_speed": model.diagonal.top_speed},
+        "pivot": {"time90_s": model.pivot90_s, "time180_s": model.pivot180_s},
+        "turns": {kind: {"time_s": t.time_s, "speed": t.speed, "legs_m": t.legs_m}
+                  for kind, t in model.turns},
+    }
+
+
+def loads_timing(text: str, *, name: str | None = None) -> TimingModel:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise TimingModelError(f"timing model {name or ''}: bad TOML: {error}".replace("  ", " ")) from None
+    return from_dict(data, name=name)
+
+
+def dumps_timing(model: TimingModel) -> str:
+    """TOML text for ``model`` (a small writer: tables of numbers, strings, number lists)."""
+    return _toml(to_dict(model))
+
+
+def save_timing(model: TimingModel, path: str | os.PathLike[str]) -> None:
+    Path(path).write_text(dumps_timing(model), encoding="utf-8")
+
+
+@lru_cache(maxsize=32)
+def _load_cached(path: str, mtime: float) -> TimingModel:
+    text = Path(path).read_text(encoding="utf-8")
+    return loads_timing(text, name=Path(path).stem)
+
+
+def preset_names() -> tuple[str, ...]:
+    return tuple(sorted(p.stem for p in PRESET_DIR.glob("*.toml")))
+
+
+def load_timing(preset_or_path: str | os.PathLike[str]) -> TimingModel:
+    """A preset by name (``stuart``, ``kerikun-halfsize``, ``classic``) or a TOML file."""
+    text = str(preset_or_path)
+    preset = PRESET_DIR / f"{text}.toml"
+    path = preset if (os.sep not in text and preset.is_file()) else Path(text)
+    try:
+        return _load_cached(str(path.resolve()), path.stat().st_mtime)
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as error:
+        raise TimingModelError(
+            f"timing model {text!r} is neither a preset ({', '.join(preset_names())}) nor a "
+            f"readable file: {error.strerror}") from None
+    except UnicodeDecodeError:
+        raise TimingModelError(f"timing model {text!r} is not UTF-8 text") from None
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
+def _toml(table: Mapping[str, Any], prefix: str = "") -> str:
+    lines = []
+    scalars = [(k, v) for k, v in table.items() if not isinstance(v, Mapping)]
+    if prefix and scalars:
+        lines += ["", f"[{prefix}]"]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in scalars]
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            lines.append(_toml(v, f"{prefix}.{k}" if prefix else k).rstrip("\n"))
+    return "\n".join(lines) + "\n"
+
+
+def replace_params(model: TimingModel, **changes: Any) -> TimingModel:
+    """A copy with top-level fields changed (calibration's hook)."""
+    values = {f.name: getattr(model, f.name) for f in fields(model) if f.init}
+    values.update(changes)
+    return TimingModel(**values)

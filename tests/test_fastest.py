@@ -1,0 +1,371 @@
+"""The fastest-time planner: geometry, self-consistency, and exactness by brute force.
+
+The brute force here is independent of the planner's graph: it walks programs command by
+command with :func:`planner.fastest.command_steps`, checks walls against the maze's own
+arrays, times each program incrementally with :func:`planner.timing.duration` (checked
+against :func:`time_program` whenever it improves). It prunes only by the time bound and
+by prefix dominance: a prefix that reaches the same situation (pose, speed, and the
+straight still waiting for its exit speed) no sooner than another prefix did has the same
+possible continuations, so it cannot lead to a faster program.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from planner.commands import Command, Op, parse_program
+from planner.errors import InvalidMazeError, NoRouteError, TimingModelError
+from planner.fastest import (command_steps, fastest_on_route, plan_fastest, start_pose,
+                             time_program, trace)
+from planner.maze import Heading, Maze, WallState
+from planner.profiles import PROFILES, get_profile
+from planner.search import bfs
+from planner.timing import MotionContext, load_timing, try_duration
+from tests.strategies import mazes
+
+PRESETS = ("stuart", "kerikun-halfsize", "classic")
+
+
+def _end(pose, command):
+    steps, heading = command_steps(command, pose)
+    return (pose[0] + sum(s[0] for s in steps), pose[1] + sum(s[1] for s in steps), heading)
+
+
+# --------------------------------------------------------------------------- geometry
+
+def test_turn_geometry_from_a_cell_centre_facing_north():
+    centre = (1, 1, 0)  # cell (0, 0)
+    assert _end(centre, Command(Op.TURN90_RIGHT)) == (3, 3, 2)   # centre of (1, 1), east
+    assert _end(centre, Command(Op.SEARCH90_LEFT)) == (-1, 1, 6)  # turns in its cell
+    assert _end(centre, Command(Op.TURN180_RIGHT)) == (3, 1, 4)  # centre of (1, 0), south
+    assert _end(centre, Command(Op.TURN45_RIGHT)) == (2, 3, 1)   # wall west of (1, 1), NE
+    assert _end(centre, Command(Op.TURN135_RIGHT)) == (3, 2, 3)  # wall south of (1, 1), SE
+    assert _end(centre, Command(Op.FORWARD, 3)) == (1, 7, 0)
+    assert _end(centre, Command(Op.PIVOT_LEFT)) == (1, 1, 6)
+    assert command_steps(Command(Op.DIAGONAL, 1), centre) is None
+    assert command_steps(Command(Op.V90_LEFT), centre) is None
+
+
+def test_diagonal_moves_and_exits_mirror_the_entries():
+    on_wall = (2, 3, 1)  # after F45R from (0, 0): wall west of (1, 1), heading NE
+    assert _end(on_wall, Command(Op.DIAGONAL, 2)) == (4, 5, 1)
+    assert _end(on_wall, Command(Op.TURN45_LEFT)) == (3, 5, 0)      # into (1, 2), north
+    assert command_steps(Command(Op.TURN45_RIGHT), on_wall) is None  # wrong side of the cell
+    assert _end(on_wall, Command(Op.V90_RIGHT)) == (4, 3, 3)
+    assert _end(on_wall, Command(Op.V90_LEFT)) == (2, 5, 7)
+    assert _end(on_wall, Command(Op.TURN135_LEFT)) == (1, 5, 6)
+    # every exit walked backwards is an entry
+    for cmd in (Command(Op.TURN45_LEFT), Command(Op.TURN135_LEFT)):
+        x, y, d = _end(on_wall, cmd)
+        back = (x, y, (d + 4) % 8)
+        entry = Command(cmd.op.mirrored)
+        assert _end(back, entry) == (2, 3, 5)
+
+
+def test_trace_rejects_walls_and_lists_route_cells():
+    maze = Maze.empty(3, 3, goals=[(2, 2)])
+    points, pose = trace(parse_program("F45R D1 F45R"), maze)
+    assert pose == (5, 5, 2)
+    from planner.fastest import route_of
+    assert route_of(points, Heading.NORTH).cells == ((0, 0), (0, 1), (1, 1), (1, 2), (2, 2))
+    closed = maze.with_walls([((0, 0), Heading.NORTH, WallState.WALL)])
+    with pytest.raises(InvalidMazeError):
+        trace(parse_program("F2"), closed)
+
+
+# --------------------------------------------------------------------------- planner basics
+
+def test_open_maze_plans_and_times_consistently():
+    maze = Maze.empty(6, 6)
+    for preset in PRESETS:
+        model = load_timing(preset)
+        for name in PROFILES:
+            plan = plan_fastest(maze, model, name)
+            assert plan.route.start == maze.start and plan.route.end in maze.goals
+            again = time_program(plan.program, model)
+            assert again.time_s == plan.time_s
+            assert sum(t for _, t in plan.breakdown) == pytest.approx(plan.time_s)
+            assert all(get_profile(name).allows(c.op) for c in plan.program)
+
+
+def test_no_route_is_a_typed_error():
+    maze = Maze.empty(3, 3, inner=WallState.WALL, goals=[(2, 2)])
+    for name in PROFILES:
+        with pytest.raises(NoRouteError):
+            plan_fastest(maze, load_timing("classic"), name)
+
+
+def test_start_in_goal_is_an_empty_program():
+    maze = Maze.empty(2, 2, goals=[(0, 0)])
+    plan = plan_fastest(maze, load_timing("classic"), "smooth")
+    assert plan.program == () and plan.time_s == 0.0 and plan.route.cells == ((0, 0),)
+
+
+def test_unknown_walls_count_as_walls():
+    maze = Maze.empty(1, 3, inner=WallState.UNKNOWN, goals=[(0, 2)])
+    with pytest.raises(NoRouteError):
+        plan_fastest(maze, load_timing("stuart"), "pivot")
+
+
+def test_profile_turn_missing_from_model_is_a_timing_error(tmp_path):
+    from planner.timing import dumps_timing, replace_params
+    model = load_timing("classic")
+    lean = replace_params(model, turns=tuple(t for t in model.turns if t[0] != "F135"))
+    with pytest.raises(TimingModelError):
+        plan_fastest(Maze.empty(3, 3), lean, "diagonal")
+    assert plan_fastest(Maze.empty(3, 3), lean, "smooth").time_s > 0
+
+
+# --------------------------------------------------------------------------- brute force
+
+def _lattice_open(maze: Maze, x: int, y: int) -> bool:
+    """Independent wall lookup on the half-cell lattice, from the maze's own arrays."""
+    if not (0 <= x <= 2 * maze.width and 0 <= y <= 2 * maze.height):
+        return False
+    if x % 2 == 1 and y % 2 == 1:
+        return True
+    if x % 2 == 0 and y % 2 == 1:
+        return maze.vertical_array()[(y - 1) // 2, x // 2] == WallState.OPEN
+    if x % 2 == 1 and y % 2 == 0:
+        return maze.horizontal_array()[y // 2, (x - 1) // 2] == WallState.OPEN
+    return False
+
+
+def brute_force(maze: Maze, model, profile_name: str, bound: float) -> float:
+    """The least time of any program (no two straights in a row, STOP only when moving)
+    from the start to a goal centre, searched exhaustively below ``bound``."""
+    maze = maze.known()
+    profile = get_profile(profile_name)
+    ops = sorted(profile.ops, key=lambda op: op.value)
+    kmax = 2 * max(maze.width, maze.height)
+    goals = {(2 * x + 1, 2 * y + 1) for x, y in maze.goals}
+    best = [math.inf]
+    eps = 1e-9
+
+    def walk(pose, command):
+        walked = command_steps(command, pose)
+        if walked is None:
+            return None
+        x, y = pose[0], pose[1]
+        for dx, dy in walked[0]:
+            x, y = x + dx, y + dy
+            if not _lattice_open(maze, x, y):
+                return None
+        return (x, y, walked[1])
+
+    def finish(time, program):
+        if time < best[0]:
+            timed = time_program(program, model)
+            assert timed.time_s == pytest.approx(time, abs=1e-9)
+            best[0] = time
+
+    def search(pose, speed, pending, committed, program, seen):
+        diag = pose[2] % 2 == 1
+        if (pose[0], pose[1]) in goals and pose[2] % 2 == 0:
+            if pending is not None:
+                cmd, entry, diag_p = pending
+                t = try_duration(cmd, MotionContext(entry, model.end_speed, None, diag_p), model)
+                if math.isfinite(t):
+                    finish(committed + t, program)
+            elif speed <= model.end_speed:
+                finish(committed, program)
+        for op in ops:
+            if op.is_straight and pending is not None:
+                continue
+            base = committed
+            here = speed
+            if pending is not None:
+                cmd, entry, diag_p = pending
+                exit_ = model.entry_speed(Command(op))
+                t = try_duration(cmd, MotionContext(entry, exit_, None, diag_p), model)
+                if not math.isfinite(t):
+                    continue
+                base += t
+                here = exit_
+            if base > min(best[0], bound) + eps:
+                continue
+            if op.is_straight:
+                for k in range(1, kmax + 1):
+                    for v in model.cruise_speeds(op):
+                        top = model.straight(op).top_speed
+                        ask = None if v is None or min(v, top) == top else v
+                        cmd = Command(op, k, ask)
+                        end = walk(pose, cmd)
+                        if end is None:
+                            break
+                        key = ("p", end, cmd, here, diag)
+                        if seen.get(key, math.inf) <= base:
+                            continue
+                        seen[key] = base
+                        search(end, None, (cmd, here, diag), base, program + [cmd], seen)
+                continue
+            if op == Op.STOP and here == 0:
+                continue
+            cmd = Command(op)
+            end = walk(pose, cmd)
+            if end is None:
+                continue
+            t = try_duration(cmd, MotionContext(here, 0.0, None, diag), model)
+            if not math.isfinite(t) or base + t > min(best[0], bound) + eps:
+                continue
+            after = model.exit_speed(cmd, here, 0.0)
+            key = (end, after)
+            if seen.get(key, math.inf) <= base + t:
+                continue
+            seen[key] = base + t
+            search(end, after, None, base + t, program + [cmd], seen)
+
+    start = start_pose(maze)
+    search(start, model.start_speed, None, 0.0, [], {(start, model.start_speed): 0.0})
+    return best[0]
+
+
+def goal_reachable(maze: Maze, model, profile_name: str) -> bool:
+    """Whether any program reaches a goal centre (search over pose, speed and a pending
+    straight, ignoring time): the brute force's check where the planner finds no route."""
+    maze = maze.known()
+    ops = get_profile(profile_name).ops
+    goals = {(2 * x + 1, 2 * y + 1) for x, y in maze.goals}
+    kmax = 2 * max(maze.width, maze.height)
+    start = (start_pose(maze), model.start_speed, None)
+    seen = {start}
+    frontier = [start]
+
+    def walk(pose, command):
+        walked = command_steps(command, pose)
+        if walked is None:
+            return None
+        x, y = pose[0], pose[1]
+        for dx, dy in walked[0]:
+            x, y = x + dx, y + dy
+            if not _lattice_open(maze, x, y):
+                return None
+        return (x, y, walked[1])
+
+    while frontier:
+        pose, speed, pending = frontier.pop()
+        diag = pose[2] % 2 == 1
+        if (pose[0], pose[1]) in goals and pose[2] % 2 == 0:
+            if pending is None and speed <= model.end_speed:
+                return True
+            if pending is not None and math.isfinite(try_duration(
+                    pending[0], MotionContext(pending[1], model.end_speed, None, pending[2]), model)):
+                return True
+        for op in ops:
+            if op.is_straight and pending is not None:
+                continue
+            here = speed
+            if pending is not None:
+                exit_ = model.entry_speed(Command(op))
+                if not math.isfinite(try_duration(pending[0], MotionContext(pending[1], exit_, None, pending[2]), model)):
+                    continue
+                here = exit_
+            if op.is_straight:
+                for k in range(1, kmax + 1):
+                    cmd = Command(op, k)
+                    end = walk(pose, cmd)
+                    if end is None:
+                        break
+                    state = (end, None, (cmd, here, diag))
+                    if state not in seen:
+                        seen.add(state)
+                        frontier.append(state)
+                continue
+            if op == Op.STOP and here == 0:
+                continue
+            cmd = Command(op)
+            end = walk(pose, cmd)
+            if end is None:
+                continue
+            state = (end, model.exit_speed(cmd, here, 0.0), None)
+            if state not in seen:
+                seen.add(state)
+                frontier.append(state)
+    return False
+
+
+def _generated_maze(kind: str, size: int, seed: int) -> Maze:
+    from planner.generate import generate
+    return generate(kind, size, size, seed=seed)
+
+
+@st.composite
+def small_mazes(draw):
+    """Random small mazes: hypothesis walls, or one of the generator's four kinds."""
+    try:
+        from planner.generate import MAZE_KINDS
+    except ImportError:  # the generator is not there yet
+        MAZE_KINDS = ()
+    if MAZE_KINDS and draw(st.booleans()):
+        kind = draw(st.sampled_from(MAZE_KINDS))
+        size = draw(st.integers(2, 5))
+        try:
+            return _generated_maze(kind, size, draw(st.integers(0, 10_000)))
+        except InvalidMazeError:
+            pass
+    return draw(mazes(min_size=1, max_size=5))
+
+
+def _check_exact(maze: Maze, preset: str, profile: str) -> None:
+    model = load_timing(preset)
+    try:
+        plan = plan_fastest(maze, model, profile)
+    except NoRouteError:
+        assert not goal_reachable(maze, model, profile)
+        return
+    trace(plan.program, maze.known())  # the plan is a real walk
+    assert time_program(plan.program, model).time_s == plan.time_s
+    found = brute_force(maze, model, profile, plan.time_s)
+    assert found == pytest.approx(plan.time_s, abs=1e-9), (found, plan.time_s)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("profile", tuple(PROFILES))
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maze=small_mazes())
+def test_planner_equals_brute_force(preset, profile, maze):
+    _check_exact(maze, preset, profile)
+
+
+@pytest.mark.parametrize("kind", ("perfect", "braid", "partial-braid", "labyrinth"))
+@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("profile", tuple(PROFILES))
+def test_planner_equals_brute_force_on_each_maze_kind(kind, preset, profile):
+    pytest.importorskip("planner.generate")
+    for seed in range(3):
+        try:
+            maze = _generated_maze(kind, 4, seed)
+        except InvalidMazeError:
+            continue
+        _check_exact(maze, preset, profile)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("profile", tuple(PROFILES))
+@settings(max_examples=30, deadline=None)
+@given(maze=mazes(min_size=2, max_size=8))
+def test_fastest_never_slower_than_the_bfs_route(preset, profile, maze):
+    model = load_timing(preset)
+    try:
+        route = bfs(maze.known())
+    except NoRouteError:
+        return
+    try:
+        best = plan_fastest(maze, model, profile)
+        on_route = fastest_on_route(maze, route, model, profile)
+    except NoRouteError:  # the route needs a turn the profile lacks (a U-turn at the start)
+        assert profile != "pivot"
+        return
+    assert best.time_s <= on_route.time_s + 1e-9
+    if profile == "pivot":
+        assert best.time_s <= time_program(route.pivot_program(), model).time_s + 1e-9
+
+
+def test_stuart_reproduces_the_seed_runs_with_the_bfs_pivot_program():
+    model = load_timing("stuart")
+    assert time_program(parse_program("F13"), model).time_s == pytest.approx(13 * 0.7753958, abs=1e-6)

@@ -1,0 +1,141 @@
+"""The timing model: presets, the straight formulas, turns, context, TOML round trips."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner.commands import Command, Op, parse_program
+from planner.errors import TimingModelError
+from planner.fastest import time_program
+from planner.timing import (MotionContext, dumps_timing, duration, load_timing, loads_timing,
+                            preset_names, save_timing, straight_time)
+
+
+def test_presets_exist_and_load():
+    assert set(preset_names()) >= {"stuart", "kerikun-halfsize", "classic"}
+    for name in preset_names():
+        model = load_timing(name)
+        assert model.name == name
+
+
+def test_stuart_reproduces_both_seed_runs():
+    model = load_timing("stuart")
+    # 13 cells, 11 quarter turns; 21 cells, 3 quarter turns (how they split into straights
+    # does not matter for a model at rest between commands)
+    slow = parse_program("F1 R F1 L F1 R F1 L F1 R F1 L F1 R F1 L F1 R F1 L F3 R")
+    fast = parse_program("F7 R F7 L F6 R F1")
+    assert sum(c.count for c in slow if c.op == Op.FORWARD) == 13
+    assert time_program(slow, model).time_s == pytest.approx(30.264, abs=1e-9)
+    assert time_program(fast, model).time_s == pytest.approx(21.788, abs=1e-9)
+    assert duration(Command(Op.PIVOT_AROUND), MotionContext(), model) == pytest.approx(2 * 1.8348958, abs=1e-6)
+
+
+def _kerikun_ms(n: int, seg: float, am: float, vs: float, vm: float) -> float:
+    """kerikun11's calcStraightCost, in its own units (mm, ms)."""
+    d = seg * n
+    if d < (vm * vm - vs * vs) / am:
+        return 2 * (math.sqrt(vs * vs + am * d) - vs) / am * 1000
+    return (am * d + (vm - vs) ** 2) / (am * vm) * 1000
+
+
+@pytest.mark.parametrize("n", range(1, 64))
+def test_kerikun_straights_match_the_library_formula(n):
+    model = load_timing("kerikun-halfsize")
+    ctx = MotionContext(0.42, 0.42)
+    along = duration(Command(Op.FORWARD, n), ctx, model) * 1000
+    diag = duration(Command(Op.DIAGONAL, n), MotionContext(0.42, 0.42, diagonal=True), model) * 1000
+    assert along == pytest.approx(_kerikun_ms(n, 90.0, 4200.0, 420.0, 1500.0), rel=1e-12)
+    assert diag == pytest.approx(_kerikun_ms(n, 45.0 * math.sqrt(2), 3600.0, 420.0, 1200.0), rel=1e-12)
+
+
+def test_kerikun_turn_times():
+    model = load_timing("kerikun-halfsize")
+    ctx = MotionContext(0.42, 0.0)
+    for op, ms in ((Op.TURN45_LEFT, 257), (Op.TURN90_RIGHT, 375), (Op.TURN135_LEFT, 465),
+                   (Op.TURN180_RIGHT, 563), (Op.V90_LEFT, 388)):
+        assert duration(Command(op), ctx, model) * 1000 == pytest.approx(ms)
+    assert duration(Command(Op.SEARCH90_LEFT), ctx, model) == pytest.approx(0.287)
+
+
+def test_turn_time_scales_inversely_with_speed():
+    turn = load_timing("kerikun-halfsize").turn("F90")
+    assert turn.time_at(0.84) == pytest.approx(0.375 / 2)
+
+
+def test_a_turn_from_a_standstill_costs_more():
+    model = load_timing("classic")
+    moving = duration(Command(Op.TURN90_LEFT), MotionContext(1.4, 0.0), model)
+    standing = duration(Command(Op.TURN90_LEFT), MotionContext(0.0, 0.0), model)
+    assert standing == pytest.approx(moving + 1.4 / 8.0)
+    stop = duration(Command(Op.STOP), MotionContext(2.0, 0.0), model)
+    assert stop == pytest.approx(2.0 / 8.0 + model.overhead_s)
+
+
+@settings(max_examples=200, deadline=None)
+@given(d=st.floats(0.01, 5.0), u=st.floats(0.0, 2.0), w=st.floats(0.0, 2.0),
+       a=st.floats(1.0, 20.0), top=st.floats(0.5, 5.0))
+def test_straight_time_is_physical(d, u, w, a, top):
+    t = straight_time(d, u, w, a, top)
+    if 2 * a * d < abs(u * u - w * w) * (1 - 1e-9):
+        assert t == math.inf
+        return
+    if 2 * a * d < abs(u * u - w * w) * (1 + 1e-9):
+        return  # on the edge of feasible
+    cap = max(top, u, w)
+    assert t >= d / cap - 1e-9                       # never faster than the cap allows
+    assert t <= straight_time(d * 1.1, u, w, a, top) + 1e-12  # longer takes longer
+    assert straight_time(d, u, w, a, top * 2) <= t + 1e-12     # a higher cap never hurts
+    # symmetric under reversal
+    assert straight_time(d, w, u, a, top) == pytest.approx(t, rel=1e-9)
+
+
+def test_straight_formula_is_continuous_at_the_trapezoid_threshold():
+    vs, vm, a = 0.42, 1.5, 4.2
+    d = (vm * vm - vs * vs) / a
+    assert straight_time(d * (1 - 1e-9), vs, vs, a, vm) == pytest.approx(straight_time(d, vs, vs, a, vm))
+
+
+def test_infeasible_straight_raises():
+    model = load_timing("classic")
+    with pytest.raises(TimingModelError):
+        duration(Command(Op.DIAGONAL, 1), MotionContext(0.0, 1.4, diagonal=True), model)
+
+
+def test_lower_cruise_speed_is_slower():
+    model = load_timing("classic")
+    fast = duration(Command(Op.FORWARD, 10), MotionContext(), model)
+    slow = duration(Command(Op.FORWARD, 10, 2.0), MotionContext(), model)
+    assert slow > fast
+
+
+@pytest.mark.parametrize("name", ["stuart", "kerikun-halfsize", "classic"])
+def test_toml_round_trip(name, tmp_path):
+    model = load_timing(name)
+    assert loads_timing(dumps_timing(model)) == model
+    path = tmp_path / "model.toml"
+    save_timing(model, path)
+    assert load_timing(str(path)) == model
+
+
+def test_bad_models_are_typed_errors(tmp_path):
+    with pytest.raises(TimingModelError):
+        load_timing("no-such-preset")
+    with pytest.raises(TimingModelError):
+        loads_timing("not = [toml")
+    good = dumps_timing(load_timing("classic"))
+    with pytest.raises(TimingModelError):
+        loads_timing(good.replace("cell_m = 0.18", "cell_m = -1.0"))
+    with pytest.raises(TimingModelError):
+        loads_timing(good.replace("[pivot]", "[pivot_typo]"))
+    with pytest.raises(TimingModelError):
+        loads_timing(good + "\n[turns.F270]\ntime_s = 1.0\nspeed = 1.0\n")
+    with pytest.raises(TimingModelError):
+        loads_timing(good.replace("format = 1", "format = 9"))
+    directory = tmp_path / "d"
+    directory.mkdir()
+    with pytest.raises(TimingModelError):
+        load_timing(str(directory))
