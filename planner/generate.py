@@ -460,11 +460,10 @@ def _remove_dead_ends(grid: _Grid, fraction: float, rng: np.random.Generator,
     # The perfect maze's walls stay open, so nothing is cut off.
     u = grid.dead_end_cells()[0]
     closed = [v for v in adjacency[u] if not grid.is_open(u, v)]
-    v = closed[draws.below(len(closed))]
-    grid.set_wall(u, v, 1)
+    grid.set_wall(u, closed[draws.below(len(closed))], 1)
     for p, q in opened:
-        ends = (grid.degree(p) == 2) + (grid.degree(q) == 2)
-        if ends == 1 and min(grid.degree(p), grid.degree(q)) >= 2:
+        joined = (grid.degree(p) == 2) + (grid.degree(q) == 2)
+        if joined == 1 and min(grid.degree(p), grid.degree(q)) >= 2:
             grid.set_wall(p, q, 0)
             break
     return True
@@ -479,7 +478,7 @@ def _braid_moves(grid: _Grid, adjacency: tuple[tuple[int, ...], ...],
         if grid.is_open(u, v):
             continue
         freed = grid.contest and grid.opens_a_post(u, v)
-        repairs: list[tuple[int, int] | None] = grid.square_walls(u, v) if freed else [None]
+        repairs: list[tuple[int, int] | None] = [*grid.square_walls(u, v)] if freed else [None]
         for repair in repairs:
             cells = {u, v} if repair is None else {u, v, *repair}
             before = {c for c in cells if c not in grid.exempt and grid.degree(c) == 1}

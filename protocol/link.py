@@ -490,6 +490,7 @@ class HostLink:
                 continue
             else:
                 message, count = head, 0
+            assert isinstance(message, M.Message)
             wire = encode_frame(M.to_frame(message, seq=self._next_seq, session=self.session))
             if self._inflight and in_flight_bytes + len(wire) > rx_room:
                 return
@@ -603,7 +604,7 @@ class McuLink:
 
     # ---- helpers --------------------------------------------------------------------------
 
-    def _send(self, message: object, seq: int = 0) -> bytes:
+    def _send(self, message: M.Message, seq: int = 0) -> bytes:
         return encode_frame(M.to_frame(message, seq=seq, session=self.session))
 
     def _status(self, now: float) -> bytes:

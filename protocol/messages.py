@@ -91,7 +91,7 @@ def encode_payload(message: Message) -> bytes:
 
 def decode_payload(msg_id: int, payload: bytes) -> Message:
     """The message a payload encodes, or raise MessageError (UnknownMessageError for the id)."""
-    cls = BY_ID.get(msg_id)
+    cls: Any = BY_ID.get(msg_id)
     if cls is None:
         raise UnknownMessageError(f"unknown message id 0x{msg_id:02x}")
     layout = _STRUCTS[msg_id]
