@@ -47,11 +47,19 @@ PROFILES: dict[str, Profile] = {
 }
 
 
+EXTRA_PROFILES: dict[str, Profile] = {
+    # kerikun11's StepMapSlalom fast-run graph: the diagonal set without the search turn
+    "kerikun-fast": Profile("kerikun-fast", _DIAGONAL - {Op.SEARCH90_LEFT, Op.SEARCH90_RIGHT},
+                            "kerikun11's fast-run move set: diagonal without FS90"),
+}
+
+
 def get_profile(profile: str | Profile) -> Profile:
     """The profile named ``profile`` (a Profile passes through)."""
     if isinstance(profile, Profile):
         return profile
     try:
-        return PROFILES[profile]
+        return PROFILES[profile] if profile in PROFILES else EXTRA_PROFILES[profile]
     except KeyError:
-        raise UnknownProfileError(f"unknown profile {profile!r} (known: {', '.join(PROFILES)})") from None
+        known = ", ".join([*PROFILES, *EXTRA_PROFILES])
+        raise UnknownProfileError(f"unknown profile {profile!r} (known: {known})") from None

@@ -19,6 +19,8 @@ The model, every part a named number that calibration can fit:
 * pivot turns take ``pivot90_s`` / ``pivot180_s`` at rest (braking first costs ``v / a``);
 * ``STOP`` brakes to rest, ``v / a``;
 * every command costs a fixed ``overhead_s`` on top;
+* ``quantum_s`` > 0 floors each command's time to a multiple of it (kerikun11's library
+  sums integer costs in 2 ms units; its preset keeps that to be comparable);
 * a run starts at ``start_speed`` and ends at no more than ``end_speed`` (0 = at rest; the
   kerikun cost model starts and ends its straights at the turn speed).
 
@@ -107,6 +109,7 @@ class TimingModel:
     end_speed: float = 0.0
     speeds: tuple[float, ...] = ()
     overhead_s: float = 0.0
+    quantum_s: float = 0.0
     description: str = ""
     _turn_map: Mapping[str, Turn] = field(init=False, repr=False, compare=False, hash=False)
 
@@ -172,7 +175,7 @@ def _validate(model: TimingModel) -> None:
             raise TimingModelError(f"timing model {model.name!r}: turns.{kind}.legs_m must be >= 0")
     for v in model.speeds:
         positive("speeds", v)
-    for name in ("start_speed", "end_speed", "overhead_s"):
+    for name in ("start_speed", "end_speed", "overhead_s", "quantum_s"):
         value = getattr(model, name)
         if not (value >= 0) or math.isinf(value):
             raise TimingModelError(f"timing model {model.name!r}: {name} must be a finite number >= 0, not {value}")
@@ -210,6 +213,14 @@ def straight_time(distance: float, entry: float, exit_: float, accel: float, top
 def try_duration(command: Command, context: MotionContext, model: TimingModel) -> float:
     """:func:`duration`, but ``inf`` instead of an error for a straight too short to change
     speed as asked (the planner skips such moves)."""
+    t = _raw_duration(command, context, model)
+    q = model.quantum_s
+    if q > 0 and math.isfinite(t):
+        return math.floor(t / q + 1e-9) * q
+    return t
+
+
+def _raw_duration(command: Command, context: MotionContext, model: TimingModel) -> float:
     op = command.op
     u = context.entry_speed
     if op.is_straight:
@@ -255,7 +266,7 @@ def from_dict(data: Mapping[str, Any], *, name: str | None = None) -> TimingMode
         if version != FORMAT_VERSION:
             raise TimingModelError(f"timing model format {version} is not {FORMAT_VERSION}")
         known = {"format", "name", "description", "cell_m", "start_speed", "end_speed", "speeds",
-                 "overhead_s", "orthogonal", "diagonal", "pivot", "turns"}
+                 "overhead_s", "quantum_s", "orthogonal", "diagonal", "pivot", "turns"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise TimingModelError(f"unknown timing model key {unknown[0]!r}")
@@ -287,6 +298,7 @@ def from_dict(data: Mapping[str, Any], *, name: str | None = None) -> TimingMode
             end_speed=float(data.get("end_speed", 0.0)),
             speeds=tuple(float(v) for v in data.get("speeds", ())),
             overhead_s=float(data.get("overhead_s", 0.0)),
+            quantum_s=float(data.get("quantum_s", 0.0)),
         )
     except KeyError as error:
         raise TimingModelError(f"timing model {name or ''} lacks the key {error.args[0]!r}".replace("  ", " ")) from None
@@ -307,6 +319,7 @@ def to_dict(model: TimingModel) -> dict[str, Any]:
         "end_speed": model.end_speed,
         "speeds": list(model.speeds),
         "overhead_s": model.overhead_s,
+        "quantum_s": model.quantum_s,
         "orthogonal": {"accel": model.orthogonal.accel, "top_speed": model.orthogonal.top_speed},
         "diagonal": {"accel": model.diagonal.accel, "top_speed": model.diagonal.top_speed},
         "pivot": {"time90_s": model.pivot90_s, "time180_s": model.pivot180_s},

@@ -12,7 +12,7 @@ from planner.commands import Command, Op, parse_program
 from planner.errors import TimingModelError
 from planner.fastest import time_program
 from planner.timing import (MotionContext, dumps_timing, duration, load_timing, loads_timing,
-                            preset_names, save_timing, straight_time)
+                            preset_names, replace_params, save_timing, straight_time)
 
 
 def test_presets_exist_and_load():
@@ -44,21 +44,26 @@ def _kerikun_ms(n: int, seg: float, am: float, vs: float, vm: float) -> float:
 
 @pytest.mark.parametrize("n", range(1, 64))
 def test_kerikun_straights_match_the_library_formula(n):
-    model = load_timing("kerikun-halfsize")
+    model = replace_params(load_timing("kerikun-halfsize"), quantum_s=0.0)
     ctx = MotionContext(0.42, 0.42)
     along = duration(Command(Op.FORWARD, n), ctx, model) * 1000
     diag = duration(Command(Op.DIAGONAL, n), MotionContext(0.42, 0.42, diagonal=True), model) * 1000
     assert along == pytest.approx(_kerikun_ms(n, 90.0, 4200.0, 420.0, 1500.0), rel=1e-12)
     assert diag == pytest.approx(_kerikun_ms(n, 45.0 * math.sqrt(2), 3600.0, 420.0, 1200.0), rel=1e-12)
+    # the preset keeps the library's integer costs: each edge floored to 2 ms units
+    rounded = duration(Command(Op.FORWARD, n), ctx, load_timing("kerikun-halfsize")) * 1000
+    assert rounded == pytest.approx(2 * math.floor(_kerikun_ms(n, 90.0, 4200.0, 420.0, 1500.0) / 2 + 1e-9))
 
 
 def test_kerikun_turn_times():
-    model = load_timing("kerikun-halfsize")
+    model = replace_params(load_timing("kerikun-halfsize"), quantum_s=0.0)
     ctx = MotionContext(0.42, 0.0)
     for op, ms in ((Op.TURN45_LEFT, 257), (Op.TURN90_RIGHT, 375), (Op.TURN135_LEFT, 465),
                    (Op.TURN180_RIGHT, 563), (Op.V90_LEFT, 388)):
         assert duration(Command(op), ctx, model) * 1000 == pytest.approx(ms)
     assert duration(Command(Op.SEARCH90_LEFT), ctx, model) == pytest.approx(0.287)
+    rounded = load_timing("kerikun-halfsize")
+    assert duration(Command(Op.TURN45_LEFT), ctx, rounded) == pytest.approx(0.256)
 
 
 def test_turn_time_scales_inversely_with_speed():
