@@ -377,10 +377,10 @@ class _Graph:
         if len(src):
             self.src.append(src)
             self.dst.append(dst)
-            self.weight.append(np.broadcast_to(np.asarray(weight, float), src.shape))
+            self.weight.append(np.full(src.shape, weight) if np.isscalar(weight) else weight)
 
     def solve(self) -> FastestPlan:
-        from scipy.sparse import csr_matrix
+        from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
 
         maze, model = self.maze, self.model
@@ -389,7 +389,9 @@ class _Graph:
         src = np.concatenate(self.src) if self.src else np.zeros(0, np.int64)
         dst = np.concatenate(self.dst) if self.dst else np.zeros(0, np.int64)
         weight = np.concatenate(self.weight) if self.weight else np.zeros(0)
-        matrix = csr_matrix((weight, (src, dst)), shape=(n, n))
+        coo = coo_matrix((weight, (src, dst)), shape=(n, n))
+        coo.has_canonical_format = True  # no duplicate edges by construction: skip summing them
+        matrix = coo.tocsr()
         dist, pred = dijkstra(matrix, directed=True, indices=start, return_predecessors=True)
         terminal = np.concatenate(self.terminal)
         best = terminal[np.argmin(dist[terminal])] if len(terminal) else -1
@@ -434,22 +436,17 @@ class _Graph:
         model = self.model
         u = la[1]
         diag = pa[2] % 2 == 1
-        best: tuple[float, Command] | None = None
         if pa[2] == pb[2] and (pa[0], pa[1]) != (pb[0], pb[1]):
             op = Op.DIAGONAL if diag else Op.FORWARD
             k = max(abs(pb[0] - pa[0]), abs(pb[1] - pa[1])) // (1 if diag else 2)
             _, speeds = _straight_table(model, op, u, lb[1], k)
             return Command(op, k, speeds[k])
-        for op in self.profile.ops:
-            if op.is_straight:
-                continue
+        cls = "centre" if pa[0] % 2 == 1 and pa[1] % 2 == 1 else ("vwall" if pa[0] % 2 == 0 else "hwall")
+        moves = _moves_by_end(self.profile.ops, cls, pa[2])
+        best: tuple[float, Command] | None = None
+        for op in moves.get((pb[0] - pa[0], pb[1] - pa[1], pb[2]), ()):
             command = Command(op)
-            walk = command_steps(command, pa)
-            if walk is None or walk[1] != pb[2] or model.exit_speed(command, u, 0.0) != lb[1]:
-                continue
-            x = pa[0] + sum(s[0] for s in walk[0])
-            y = pa[1] + sum(s[1] for s in walk[0])
-            if (x, y) != (pb[0], pb[1]):
+            if model.exit_speed(command, u, 0.0) != lb[1]:
                 continue
             t = try_duration(command, MotionContext(u, 0.0, None, diag), model)
             if best is None or abs(t - step) < abs(best[0] - step):
@@ -459,29 +456,90 @@ class _Graph:
         return best[1]
 
 
+@lru_cache(maxsize=256)
+def _moves_by_end(ops: frozenset[Op], cls: str, d: int) -> dict[tuple[int, int, int], tuple[Op, ...]]:
+    """The profile's non-straight ops from a pose of class ``cls`` heading ``d``, by where
+    they end (displacement and heading)."""
+    rx, ry = {"centre": (1, 1), "vwall": (2, 1), "hwall": (1, 2)}[cls]
+    table: dict[tuple[int, int, int], tuple[Op, ...]] = {}
+    for op in sorted(ops, key=lambda o: o.value):
+        if op.is_straight:
+            continue
+        walk = command_steps(Command(op), (rx, ry, d))
+        if walk is None:
+            continue
+        key = (sum(s[0] for s in walk[0]), sum(s[1] for s in walk[0]), walk[1])
+        table[key] = table.get(key, ()) + (op,)
+    return table
+
+
+@lru_cache(maxsize=32)
+def _turn_templates(ops: frozenset[Op], gy: int, py_: int) -> tuple:
+    """Per start class and heading: the distinct wall points the profile's turns cross
+    (padded flat offsets), and per turn walk its ops, which of those points it needs, its
+    end offset (flat, unpadded) and end heading. Maze-independent, so cached."""
+    representative = {"centre": (1, 1), "vwall": (2, 1), "hwall": (1, 2)}
+    turn_ops = sorted((op for op in ops if op.is_turn and not op.is_pivot), key=lambda o: o.value)
+    result = []
+    for cls, (rx, ry) in representative.items():
+        for d in ((0, 2, 4, 6) if cls == "centre" else (1, 3, 5, 7)):
+            groups: dict[tuple, list[Op]] = {}
+            for op in turn_ops:
+                walk = command_steps(Command(op), (rx, ry, d))
+                if walk is not None:
+                    groups.setdefault((tuple(walk[0]), walk[1]), []).append(op)
+            checks: list[int] = []
+            walks = []
+            for (steps, d_end), group in groups.items():
+                x = y = 0
+                need = []
+                for dx, dy in steps:
+                    x, y = x + dx, y + dy
+                    if (rx + x + ry + y) % 2 == 1:  # a wall midpoint (centres after an open wall are inside)
+                        offset = x * py_ + y
+                        if offset not in checks:
+                            checks.append(offset)
+                        need.append(checks.index(offset))
+                walks.append((tuple(group), tuple(need), x * gy + y, d_end))
+            if walks:
+                result.append((cls, d, np.array(checks, np.int64), tuple(walks)))
+    return tuple(result)
+
+
+@lru_cache(maxsize=16)
+def _lattice_classes(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Flat indices of cell centres, vertical and horizontal wall midpoints; padded offsets."""
+    xs, ys = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
+    xs, ys = xs.ravel(), ys.ravel()
+    centre = np.flatnonzero((xs % 2 == 1) & (ys % 2 == 1))
+    vwall = np.flatnonzero((xs % 2 == 0) & (ys % 2 == 1))
+    hwall = np.flatnonzero((xs % 2 == 1) & (ys % 2 == 0))
+    q_all = (xs + _PAD) * (gy + 2 * _PAD) + (ys + _PAD)
+    return centre, vwall, hwall, q_all
+
+
+@lru_cache(maxsize=256)
+def _turn_weight(model: TimingModel, ops: tuple[Op, ...], u: float, diag: bool) -> float:
+    return min(try_duration(Command(op), MotionContext(u, 0.0, None, diag), model) for op in ops)
+
+
 def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
     g = _Graph(maze, model, profile)
     gx, gy = g.gx, g.gy
     grid = lattice_open(maze)
-    pad = np.zeros((gx + 2 * _PAD, gy + 2 * _PAD), bool)
+    py_ = gy + 2 * _PAD
+    pad = np.zeros((gx + 2 * _PAD, py_), bool)
     pad[_PAD:-_PAD, _PAD:-_PAD] = grid
     pad_flat = pad.ravel()
-    py_ = gy + 2 * _PAD
-
-    xs, ys = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
-    centres = ((xs % 2 == 1) & (ys % 2 == 1)).ravel()
-    walls = ((xs + ys) % 2 == 1).ravel() & grid.ravel()
-    p_all = np.arange(gx * gy)
-    q_all = (xs.ravel() + _PAD) * py_ + (ys.ravel() + _PAD)
-    classes = {
-        "centre": np.flatnonzero(centres),
-        "vwall": np.flatnonzero(walls & (xs.ravel() % 2 == 0)),
-        "hwall": np.flatnonzero(walls & (ys.ravel() % 2 == 0)),
-    }
-    representative = {"centre": (1, 1), "vwall": (2, 1), "hwall": (1, 2)}
+    grid_flat = grid.ravel()
+    centre_all, vwall_all, hwall_all, q_all = _lattice_classes(gx, gy)
+    classes = {"centre": centre_all, "vwall": vwall_all[grid_flat[vwall_all]],
+               "hwall": hwall_all[grid_flat[hwall_all]]}
+    wall_p = np.concatenate([classes["vwall"], classes["hwall"]])
+    centre_p = centre_all
 
     ops = profile.ops
-    turn_ops = [op for op in profile.smooth_turns]
+    turn_ops = list(profile.smooth_turns)
     pivots = [op for op in (Op.PIVOT_LEFT, Op.PIVOT_RIGHT, Op.PIVOT_AROUND) if op in ops]
     has_diag = Op.DIAGONAL in ops or any(turn_kind(op) in ("F45", "F135", "FV90") for op in turn_ops)
     turn_speed = {op: model.turn(turn_kind(op)).speed for op in turn_ops}
@@ -501,7 +559,7 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
         g.layer(0, v)
     else:
         free_speeds = sorted({model.start_speed, 0.0} | speeds_used)
-        after_speeds = sorted(set(turn_speed.values()) | ({0.0} if pivots else set()) | {model.end_speed})
+        after_speeds = sorted(speeds_used | ({0.0} if pivots else set()) | {model.end_speed})
         for s in free_speeds:
             g.layer(0, s)
         for s in after_speeds:
@@ -514,54 +572,36 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
         if flag == 1 and s == model.end_speed:
             g.terminal.append(layer * nodes + goal_states_along)
 
-    def offsets(steps: list[tuple[int, int]]) -> tuple[list[int], int]:
-        x = y = 0
-        checks = []
-        for dx, dy in steps:
-            x, y = x + dx, y + dy
-            checks.append(x * py_ + y)
-        return checks, x * gy + y
-
-    # ---- turns (smooth): group ops with the same walk and exit speed, keep the cheapest
-    for cls, start_points in classes.items():
-        if not len(start_points):
-            continue
-        rx, ry = representative[cls]
-        headings = (0, 2, 4, 6) if cls == "centre" else (1, 3, 5, 7)
-        for d in headings:
-            groups: dict[tuple, list[Op]] = {}
-            for op in turn_ops:
-                walk = command_steps(Command(op), (rx, ry, d))
-                if walk is None:
+    # ---- smooth turns: each walk once per start class and heading, cheapest op per speed
+    if turn_ops:
+        for cls, d, checks, walks in _turn_templates(ops, gy, py_):
+            points = classes[cls]
+            if not len(points):
+                continue
+            q0 = q_all[points]
+            open_at = pad_flat[q0[:, None] + checks[None, :]]
+            diag = d % 2 == 1
+            for group, need, end, d_end in walks:
+                ok = open_at[:, need[0]].copy() if need else np.ones(len(points), bool)
+                for column in need[1:]:
+                    ok &= open_at[:, column]
+                p0 = points[ok]
+                if not len(p0):
                     continue
-                key = (tuple(walk[0]), walk[1])
-                groups.setdefault(key, []).append(op)
-            for (steps, d_end), group in groups.items():
-                checks, end = offsets(list(steps))
-                q0 = q_all[start_points]
-                ok = np.ones(len(start_points), bool)
-                for c in checks:
-                    ok &= pad_flat[q0 + c]
-                if not ok.any():
-                    continue
-                p0 = p_all[start_points[ok]]
                 src_nodes = p0 * 8 + d
                 dst_nodes = (p0 + end) * 8 + d_end
-                diag = d % 2 == 1
                 for v_out in sorted({turn_speed[op] for op in group}):
-                    members = [op for op in group if turn_speed[op] == v_out]
-                    dst_layer = g.layers[(0, v_out)]
+                    members = tuple(op for op in group if turn_speed[op] == v_out)
+                    dst_layer = g.layers[(0, v_out)] * nodes
                     sources = [(g.layers[(0, u)], u) for u in free_speeds]
                     if not collapsed and v_out in after_speeds:
                         sources.append((g.layers[(1, v_out)], v_out))
                     for src_layer, u in sources:
-                        w = min(try_duration(Command(op), MotionContext(u, 0.0, None, diag), model)
-                                for op in members)
+                        w = _turn_weight(model, members, u, diag)
                         if math.isfinite(w):
-                            g.add(src_layer * nodes + src_nodes, dst_layer * nodes + dst_nodes, w)
+                            g.add(src_layer * nodes + src_nodes, dst_layer + dst_nodes, w)
 
     # ---- pivots and STOP (at cell centres; STOP also on diagonals)
-    centre_p = p_all[classes["centre"]]
     if not collapsed:
         rest = g.layers[(0, 0.0)]
         for d in (0, 2, 4, 6):
@@ -571,16 +611,15 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
                 if (1, 0.0) in g.layers:
                     sources.append((g.layers[(1, 0.0)], 0.0))
                 for src_layer, u in sources:
-                    w = try_duration(Command(op), MotionContext(u, 0.0, None, False), model)
+                    w = _turn_weight(model, (op,), u, False)
                     g.add(src_layer * nodes + centre_p * 8 + d, rest * nodes + centre_p * 8 + d_end, w)
-        wall_p = p_all[np.concatenate([classes["vwall"], classes["hwall"]])]
         for d in range(8):
-            points = centre_p if d % 2 == 0 else wall_p
             if d % 2 == 1 and not has_diag:
                 continue
+            points = centre_p if d % 2 == 0 else wall_p
             for u in free_speeds:
                 if u > 0:
-                    w = try_duration(Command(Op.STOP), MotionContext(u, 0.0, None, d % 2 == 1), model)
+                    w = _turn_weight(model, (Op.STOP,), u, d % 2 == 1)
                     g.add(g.layers[(0, u)] * nodes + points * 8 + d, rest * nodes + points * 8 + d, w)
 
     # ---- straights
@@ -588,8 +627,8 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
     straight_ops = [Op.FORWARD] + ([Op.DIAGONAL] if Op.DIAGONAL in ops else [])
     for op in straight_ops:
         diag = op == Op.DIAGONAL
+        points = wall_p if diag else centre_p
         for d in ((1, 3, 5, 7) if diag else (0, 2, 4, 6)):
-            points = p_all[np.concatenate([classes["vwall"], classes["hwall"]])] if diag else centre_p
             r = runs[d].ravel()[points]
             counts = r if diag else r // 2
             have = counts > 0
@@ -607,8 +646,8 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
             if collapsed:
                 v = model.start_speed
                 times, _ = _straight_table(model, op, v, v, kmax)
-                layer = g.layers[(0, v)]
-                g.add(layer * nodes + src_nodes, layer * nodes + dst_nodes, times[k])
+                layer = g.layers[(0, v)] * nodes
+                g.add(layer + src_nodes, layer + dst_nodes, times[k])
                 continue
             for u in free_speeds:
                 for w_exit in after_speeds:

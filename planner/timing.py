@@ -118,6 +118,11 @@ class TimingModel:
         object.__setattr__(self, "speeds", tuple(sorted(float(v) for v in self.speeds)))
         object.__setattr__(self, "_turn_map", dict(self.turns))
         _validate(self)
+        object.__setattr__(self, "_hash", hash(tuple(getattr(self, f.name) for f in fields(self)
+                                                       if f.compare)))
+
+    def __hash__(self) -> int:  # cached: planner caches key on the model
+        return self._hash  # type: ignore[attr-defined, no-any-return]
 
     def turn(self, kind: str) -> Turn:
         try:
