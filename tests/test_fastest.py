@@ -369,3 +369,58 @@ def test_fastest_never_slower_than_the_bfs_route(preset, profile, maze):
 def test_stuart_reproduces_the_seed_runs_with_the_bfs_pivot_program():
     model = load_timing("stuart")
     assert time_program(parse_program("F13"), model).time_s == pytest.approx(13 * 0.7753958, abs=1e-6)
+
+
+# --------------------------------------------------------------------------- compare, headline
+
+HEADLINE = __import__("pathlib").Path(__file__).resolve().parents[1] / "mazes" / "headline.txt"
+
+
+def test_headline_maze_reproduces_the_seed_runs():
+    from planner.formats import load_maze
+
+    maze = load_maze(HEADLINE)
+    model = load_timing("stuart")
+    route = bfs(maze)
+    assert (route.moves, route.turns) == (13, 11)
+    shortest = time_program(route.pivot_program(), model).time_s
+    fastest = plan_fastest(maze, model, "pivot")
+    assert (fastest.route.moves, fastest.route.turns) == (21, 3)
+    assert shortest == pytest.approx(30.264, abs=1e-6)
+    assert fastest.time_s == pytest.approx(21.788, abs=1e-6)
+    assert fastest.time_s / shortest == pytest.approx(0.72, abs=0.005)
+
+
+def test_compare_and_summary():
+    from planner.compare import compare_maze, summarise
+
+    model = load_timing("classic")
+    rows = [compare_maze(Maze.empty(n, n), model, "diagonal", f"empty{n}") for n in (4, 6, 8)]
+    rows.append(compare_maze(Maze.empty(3, 3, inner=WallState.WALL, goals=[(2, 2)]), model, "smooth", "closed"))
+    assert rows[-1].fastest is None and rows[-1].saved_s is None
+    for row in rows[:-1]:
+        assert row.saved_s >= -1e-12 and row.bfs.time_s >= row.fastest.time_s
+    summary = summarise(rows)
+    assert summary.mazes == 4 and summary.compared == 3
+    assert summary.max_saved_s == max(r.saved_s for r in rows[:-1])
+    assert summary.as_json()["compared"] == 3
+
+
+def test_compare_cli(tmp_path, capsys):
+    import json
+
+    from micromouse.cli import main
+
+    bad = tmp_path / "bad.txt"
+    bad.write_text("not a maze\n")
+    code = main(["compare", str(HEADLINE), str(bad), str(tmp_path / "missing.maz"),
+                 "--timing", "stuart", "--json"])
+    captured = capsys.readouterr()
+    assert code == 2
+    report = json.loads(captured.out)
+    assert [m["maze"] for m in report["mazes"]] == [str(HEADLINE)]
+    assert report["mazes"][0]["saved_s"] == pytest.approx(30.264 - 21.788, abs=1e-6)
+    assert len(report["errors"]) == 2 and len(captured.err.strip().splitlines()) == 2
+    assert main(["compare", str(HEADLINE), "--timing", "classic", "--profile", "smooth"]) == 0
+    text = capsys.readouterr().out
+    assert "headline.txt" in text and "median" in text
