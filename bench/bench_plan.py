@@ -1,0 +1,142 @@
+"""Benchmark the fastest-time planner, and write the kerikun parity table.
+
+Planning time per maze is ``plan_fastest`` end to end (graph build, search and program
+recovery), the median of ``--repeats`` runs after one warm-up run; reported per profile as
+the median and max over the corpus's 16x16 and 32x32 mazes. Not a timed test: run it by
+hand on a quiet machine.
+
+    .venv/bin/python bench/bench_plan.py [--timing kerikun-halfsize] [--repeats 5] [--json]
+
+Writes ``bench/results/kerikun_parity.tsv``: every kerikun11 maze, the library's reference
+cost where one was measured, and the planner's cost with the library's move set
+(``kerikun-fast``), with the full ``diagonal`` profile, and unrounded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from planner.errors import NoRouteError, PlannerError  # noqa: E402
+from planner.fastest import plan_fastest  # noqa: E402
+from planner.formats import load_maze  # noqa: E402
+from planner.timing import load_timing, replace_params  # noqa: E402
+
+CORPUS = ROOT.parent / "shared" / "mazes"
+KERIKUN = CORPUS / "kerikun11-micromouse-maze-data" / "data"
+REFERENCE_MS = {
+    "16MM2012CX": 10136, "16MM2013CX": 13552, "16MM2015CX": 12486, "16MM2017CX": 16222,
+    "16MM2018CX": 11216, "16MM2017HX_pre": 8666, "21MM2015HX_Taiwan": 12916,
+    "32MM2008HX": 11856, "32MM2011HX": 9218, "32MM2012HX": 21478, "32MM2018HX": 27350,
+    "32MM2023HX": 15596,
+}
+SUFFIXES = {".txt", ".maze", ".maz", ".num", ".map"}
+
+
+def corpus_mazes():
+    """(path, maze) for every readable corpus maze of size 16x16 or 32x32, once per layout."""
+    seen = set()
+    for path in sorted(CORPUS.rglob("*")):
+        if path.suffix.lower() not in SUFFIXES or not path.is_file():
+            continue
+        try:
+            maze = load_maze(path).known()
+        except (PlannerError, OSError):
+            continue
+        if maze.size not in ((16, 16), (32, 32)):
+            continue
+        key = (maze.horizontal, maze.vertical, maze.start, maze.goals)
+        if key in seen:
+            continue
+        seen.add(key)
+        yield path, maze
+
+
+def time_plan(maze, model, profile, repeats):
+    try:
+        plan_fastest(maze, model, profile)
+    except NoRouteError:
+        return None
+    runs = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        plan_fastest(maze, model, profile)
+        runs.append(time.perf_counter() - start)
+    return statistics.median(runs)
+
+
+def parity_rows():
+    model = load_timing("kerikun-halfsize")
+    unrounded = replace_params(model, quantum_s=0.0)
+    rows = []
+    for path in sorted(KERIKUN.glob("*.maze")):
+        maze = load_maze(path)
+        row = {"maze": path.stem, "size": f"{maze.width}x{maze.height}",
+               "reference_ms": REFERENCE_MS.get(path.stem)}
+        for label, m, profile in (("library_moves_ms", model, "kerikun-fast"),
+                                  ("diagonal_ms", model, "diagonal"),
+                                  ("diagonal_unrounded_ms", unrounded, "diagonal")):
+            try:
+                row[label] = round(plan_fastest(maze, m, profile).time_s * 1000, 3)
+            except NoRouteError:
+                row[label] = None
+        ref = row["reference_ms"]
+        row["diagonal_minus_reference_ms"] = (None if ref is None or row["diagonal_ms"] is None
+                                              else round(row["diagonal_ms"] - ref, 3))
+        rows.append(row)
+    return rows
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--timing", default="kerikun-halfsize")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--tsv", default=str(ROOT / "bench" / "results" / "kerikun_parity.tsv"))
+    args = parser.parse_args()
+    if not CORPUS.is_dir():
+        print(f"corpus not found at {CORPUS}", file=sys.stderr)
+        return 2
+    model = load_timing(args.timing)
+    mazes = list(corpus_mazes())
+    results = {}
+    for profile in ("pivot", "smooth", "diagonal"):
+        for size in ((16, 16), (32, 32)):
+            times = [t for _, m in mazes if m.size == size
+                     for t in [time_plan(m, model, profile, args.repeats)] if t is not None]
+            key = f"{profile} {size[0]}x{size[1]}"
+            results[key] = {"mazes": len(times),
+                            "median_ms": round(1000 * statistics.median(times), 3) if times else None,
+                            "max_ms": round(1000 * max(times), 3) if times else None}
+    rows = parity_rows() if KERIKUN.is_dir() else []
+    if rows:
+        columns = list(rows[0])
+        with open(args.tsv, "w", encoding="utf-8") as out:
+            out.write("\t".join(columns) + "\n")
+            for row in rows:
+                out.write("\t".join("" if row[c] is None else str(row[c]) for c in columns) + "\n")
+    parity = [r for r in rows if r["reference_ms"] is not None]
+    if args.json:
+        print(json.dumps({"timing": model.name, "plan_time": results, "parity": parity}, indent=2))
+        return 0
+    print(f"planning time, timing {model.name} (plan_fastest end to end, median of {args.repeats})")
+    for key, r in results.items():
+        print(f"  {key:18s} {r['mazes']:4d} mazes  median {r['median_ms']} ms  max {r['max_ms']} ms")
+    if parity:
+        print(f"kerikun parity ({args.tsv}):")
+        print(f"  {'maze':20s} {'reference':>9s} {'lib moves':>9s} {'diagonal':>9s} {'unrounded':>10s}")
+        for r in parity:
+            print(f"  {r['maze']:20s} {r['reference_ms']:9d} {r['library_moves_ms']:9.0f} "
+                  f"{r['diagonal_ms']:9.0f} {r['diagonal_unrounded_ms']:10.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
