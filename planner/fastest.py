@@ -280,10 +280,14 @@ def fastest_on_route(maze: Maze, route: Route, model: TimingModel, profile: str 
 _PAD = 3
 
 
-@lru_cache(maxsize=64)
-def _straight_table(model: TimingModel, op: Op, entry: float, exit_: float, kmax: int
+_KMAX = 2 * 64 + 2  # longest straight in the largest maze, in cells or diagonal segments
+
+
+@lru_cache(maxsize=256)
+def _straight_table(model: TimingModel, op: Op, entry: float, exit_: float
                     ) -> tuple[np.ndarray, tuple[float | None, ...]]:
-    """Best time of a straight of k = 0..kmax counts and the cruise speed to ask for."""
+    """Best time of a straight of k = 0.._KMAX counts and the cruise speed to ask for."""
+    kmax = _KMAX
     times = np.full(kmax + 1, np.inf)
     speeds: list[float | None] = [None] * (kmax + 1)
     diag = op == Op.DIAGONAL
@@ -298,58 +302,56 @@ def _straight_table(model: TimingModel, op: Op, entry: float, exit_: float, kmax
     return times, tuple(speeds)
 
 
-def _runs_forward(a: np.ndarray) -> np.ndarray:
-    """For each element, the number of consecutive True from it onwards along axis 1."""
-    r = a[:, ::-1]
-    c = np.cumsum(r, axis=1)
-    m = np.maximum.accumulate(np.where(r, 0, c), axis=1)
-    return (c - m)[:, ::-1]
+def _first_run(open_: np.ndarray) -> np.ndarray:
+    """For each i along axis 1, how many consecutive True start at i (i, i+1, ...)."""
+    n = open_.shape[1]
+    idx = np.arange(n)
+    nxt = np.minimum.accumulate(np.where(open_, n, idx)[:, ::-1], axis=1)[:, ::-1]
+    return nxt - idx[None, :]
 
 
 @lru_cache(maxsize=16)
 def _diagonal_lines(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Index arrays to read the lattice along its diagonals: for NE (x - y constant) and SE
-    (x + y constant), a (lines, gx) array of flat indices (-1 outside) ordered by x."""
+    """Index arrays reading the lattice's wall-midpoint diagonals in order of x: NE lines
+    (x - y odd) and SE lines (x + y odd) as (lines, gx) flat indices, -1 outside, and the
+    mask of real entries."""
     xs = np.arange(gx)
-    ne_k = np.arange(-(gy - 1), gx)[:, None]          # x - y = k
+    ne_k = np.arange(-(gy - 1), gx)
+    ne_k = ne_k[ne_k % 2 != 0][:, None]               # x - y = k
     ne_y = xs[None, :] - ne_k
     ne = np.where((ne_y >= 0) & (ne_y < gy), xs[None, :] * gy + ne_y, -1)
-    se_k = np.arange(0, gx + gy - 1)[:, None]         # x + y = k
+    se_k = np.arange(1, gx + gy - 1, 2)[:, None]      # x + y = k
     se_y = se_k - xs[None, :]
     se = np.where((se_y >= 0) & (se_y < gy), xs[None, :] * gy + se_y, -1)
     return ne, ne >= 0, se, se >= 0
 
 
-def _lattice_runs(grid: np.ndarray) -> list[np.ndarray]:
-    """For each heading d, the number of consecutive open lattice points ahead of each point."""
+def _straight_runs(maze: Maze, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far straights can run. ``along[d // 2]``: cells ahead of each cell centre for
+    heading d = N, E, S, W; ``diagonal[(d - 1) // 2]``: open wall midpoints ahead of each
+    wall midpoint for d = NE, SE, SW, NW. Both (4, gx * gy) over the lattice, flat."""
     gx, gy = grid.shape
-    runs: list[np.ndarray] = [None] * 8  # type: ignore[list-item]
-    pad = np.zeros((gx + 2, gy + 2), bool)
-    pad[1:-1, 1:-1] = grid
-    north = _runs_forward(pad)                      # along +y
-    south = _runs_forward(pad[:, ::-1])[:, ::-1]    # along -y
-    east = _runs_forward(pad.T).T
-    west = _runs_forward(pad.T[:, ::-1])[:, ::-1].T
-    runs[0] = north[1:-1, 2:]
-    runs[4] = south[1:-1, :-2]
-    runs[2] = east[2:, 1:-1]
-    runs[6] = west[:-2, 1:-1]
+    w, h = maze.width, maze.height
+    cols = (maze.horizontal_array() == WallState.OPEN).T    # (w, h+1): wall south of (x, y)
+    rows = maze.vertical_array() == WallState.OPEN           # (h, w+1): wall west of (x, y)
+    along = np.zeros((4, gx, gy), np.int64)
+    along[0, 1::2, 1::2] = _first_run(cols[:, 1:])
+    along[1, 1::2, 1::2] = _first_run(rows[:, 1:]).T
+    along[2, 1::2, 1::2] = _first_run(cols[:, :h][:, ::-1])[:, ::-1]
+    along[3, 1::2, 1::2] = _first_run(rows[:, :w][:, ::-1])[:, ::-1].T
+    diagonal = np.zeros((4, gx * gy), np.int64)
     ne, ne_ok, se, se_ok = _diagonal_lines(gx, gy)
     flat = np.append(grid.ravel(), False)
-    for d, lines, ok, forward in ((1, ne, ne_ok, True), (5, ne, ne_ok, False),
-                                  (3, se, se_ok, True), (7, se, se_ok, False)):
+    for slot, lines, ok, forward in ((0, ne, ne_ok, True), (1, se, se_ok, True),
+                                     (2, ne, ne_ok, False), (3, se, se_ok, False)):
         values = flat[lines]
-        counts = _runs_forward(values) if forward else _runs_forward(values[:, ::-1])[:, ::-1]
-        # the run ahead of a point is the run starting at the next point on its line
-        ahead = np.zeros_like(counts)
+        ahead = np.zeros(values.shape, np.int64)
         if forward:
-            ahead[:, :-1] = counts[:, 1:]
+            ahead[:, :-1] = _first_run(values)[:, 1:]
         else:
-            ahead[:, 1:] = counts[:, :-1]
-        out = np.zeros(gx * gy, np.int64)
-        out[lines[ok]] = ahead[ok]
-        runs[d] = out.reshape(gx, gy)
-    return runs
+            ahead[:, 1:] = _first_run(values[:, ::-1])[:, ::-1][:, :-1]
+        diagonal[slot, lines[ok]] = ahead[ok]
+    return along.reshape(4, gx * gy), diagonal
 
 
 class _Graph:
@@ -365,6 +367,7 @@ class _Graph:
         self.layers: dict[tuple[int, float], int] = {}
         self.terminal: list[np.ndarray] = []
         self.collapsed = False
+        self.layer_keys: dict[int, tuple[int, float]] = {}
         self.start_layer: tuple[int, float] = (0, 0.0)
 
     def layer(self, after_straight: int, speed: float) -> int:
@@ -384,33 +387,49 @@ class _Graph:
         from scipy.sparse.csgraph import dijkstra
 
         maze, model = self.maze, self.model
-        n = self.nodes * len(self.layers)
-        start = self.layers[self.start_layer] * self.nodes + self.node(*start_pose(maze))
-        src = np.concatenate(self.src) if self.src else np.zeros(0, np.int64)
-        dst = np.concatenate(self.dst) if self.dst else np.zeros(0, np.int64)
+        full_to_compact, compact_to_full = _compact_index(self.gx, self.gy)
+        per_layer = len(compact_to_full)
+        n = per_layer * len(self.layers)
+
+        def compact(states: np.ndarray) -> np.ndarray:
+            layer, node = np.divmod(states, self.nodes)
+            return layer * per_layer + full_to_compact[node]
+
+        start_full = self.layers[self.start_layer] * self.nodes + self.node(*start_pose(maze))
+        start = int(compact(np.array([start_full]))[0])
+        src = compact(np.concatenate(self.src)) if self.src else np.zeros(0, np.int64)
+        dst = compact(np.concatenate(self.dst)) if self.dst else np.zeros(0, np.int64)
         weight = np.concatenate(self.weight) if self.weight else np.zeros(0)
         coo = coo_matrix((weight, (src, dst)), shape=(n, n))
         coo.has_canonical_format = True  # no duplicate edges by construction: skip summing them
-        matrix = coo.tocsr()
-        dist, pred = dijkstra(matrix, directed=True, indices=start, return_predecessors=True)
-        terminal = np.concatenate(self.terminal)
-        best = terminal[np.argmin(dist[terminal])] if len(terminal) else -1
+        dist, pred = dijkstra(coo.tocsr(), directed=True, indices=start, return_predecessors=True)
+        terminal = compact(np.concatenate(self.terminal))
+        best = int(terminal[np.argmin(dist[terminal])]) if len(terminal) else -1
         if best < 0 or not np.isfinite(dist[best]):
             raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
                                f"with the {self.profile.name} profile")
-        states = [int(best)]
-        while states[-1] != start:
-            states.append(int(pred[states[-1]]))
-        states.reverse()
-        program = self.commands(states, dist)
-        if self.collapsed:
-            program = merge_straights(program)
-        timing = time_program(program, model)
-        if not math.isclose(timing.time_s, float(dist[best]), rel_tol=1e-9, abs_tol=1e-9):
-            raise TimingModelError(f"internal: planned {dist[best]} s but the program times {timing.time_s} s")
-        points, _ = trace(timing.program, maze)
-        return FastestPlan(route_of(points, maze.start_heading), timing.program, timing.time_s,
-                           timing.breakdown, self.profile.name, model.name)
+        path = [best]
+        while path[-1] != start:
+            path.append(int(pred[path[-1]]))
+        path.reverse()
+        steps = np.diff(dist[path]) if len(path) > 1 else np.zeros(0)
+        layer, node = np.divmod(np.array(path), per_layer)
+        states = (layer * self.nodes + compact_to_full[node]).tolist()
+        breakdown = self.commands(states, steps.tolist())
+        program = tuple(command for command, _ in breakdown)
+        merged = merge_straights(program) if self.collapsed else program
+        if merged != program or (program and program[-1].op.is_straight is False
+                                 and model.exit_speed(program[-1], 0.0, 0.0) > model.end_speed):
+            timing = time_program(merged, model)  # rare: re-time what changed
+            breakdown, program, total = list(timing.breakdown), timing.program, timing.time_s
+        else:
+            total = 0.0
+            for _, t in breakdown:  # the order and the numbers time_program uses
+                total += t
+        if not math.isclose(total, float(dist[best]), rel_tol=1e-9, abs_tol=1e-9):
+            raise TimingModelError(f"internal: planned {dist[best]} s but the program times {total} s")
+        return FastestPlan(route_of(_walk_points(program, start_pose(maze)), maze.start_heading),
+                           program, total, tuple(breakdown), self.profile.name, model.name)
 
     def node(self, x: int, y: int, d: int) -> int:
         return (x * self.gy + y) * 8 + d
@@ -419,28 +438,26 @@ class _Graph:
         layer, node = divmod(state, self.nodes)
         p, d = divmod(node, 8)
         x, y = divmod(p, self.gy)
-        key = next(k for k, v in self.layers.items() if v == layer)
-        return (x, y, d), key
+        return (x, y, d), self.layer_keys[layer]
 
-    def commands(self, states: Sequence[int], dist: np.ndarray) -> tuple[Command, ...]:
+    def commands(self, states: Sequence[int], steps: Sequence[float]) -> list[tuple[Command, float]]:
         """Recover the command of each step of the state path (by pose and weight)."""
-        program: list[Command] = []
-        for a, b in zip(states, states[1:]):
-            (pa, la), (pb, lb) = self.unpack(a), self.unpack(b)
-            step = float(dist[b] - dist[a])
-            program.append(self.edge_command(pa, la, pb, lb, step))
-        return tuple(program)
+        self.layer_keys = {v: k for k, v in self.layers.items()}
+        poses = [self.unpack(state) for state in states]
+        return [self.edge_command(pa, la, pb, lb, step)
+                for (pa, la), (pb, lb), step in zip(poses, poses[1:], steps)]
 
     def edge_command(self, pa: Pose, la: tuple[int, float], pb: Pose, lb: tuple[int, float],
-                     step: float) -> Command:
+                     step: float) -> tuple[Command, float]:
+        """The command of one edge and its time, the same number the edge weighs."""
         model = self.model
         u = la[1]
         diag = pa[2] % 2 == 1
         if pa[2] == pb[2] and (pa[0], pa[1]) != (pb[0], pb[1]):
             op = Op.DIAGONAL if diag else Op.FORWARD
             k = max(abs(pb[0] - pa[0]), abs(pb[1] - pa[1])) // (1 if diag else 2)
-            _, speeds = _straight_table(model, op, u, lb[1], k)
-            return Command(op, k, speeds[k])
+            times, speeds = _straight_table(model, op, u, lb[1])
+            return Command(op, k, speeds[k]), float(times[k])
         cls = "centre" if pa[0] % 2 == 1 and pa[1] % 2 == 1 else ("vwall" if pa[0] % 2 == 0 else "hwall")
         moves = _moves_by_end(self.profile.ops, cls, pa[2])
         best: tuple[float, Command] | None = None
@@ -448,12 +465,12 @@ class _Graph:
             command = Command(op)
             if model.exit_speed(command, u, 0.0) != lb[1]:
                 continue
-            t = try_duration(command, MotionContext(u, 0.0, None, diag), model)
+            t = _turn_weight(model, (op,), u, diag)
             if best is None or abs(t - step) < abs(best[0] - step):
                 best = (t, command)
         if best is None:
             raise TimingModelError(f"internal: no command from {pa} to {pb}")
-        return best[1]
+        return best[1], best[0]
 
 
 @lru_cache(maxsize=256)
@@ -475,35 +492,77 @@ def _moves_by_end(ops: frozenset[Op], cls: str, d: int) -> dict[tuple[int, int, 
 
 @lru_cache(maxsize=32)
 def _turn_templates(ops: frozenset[Op], gy: int, py_: int) -> tuple:
-    """Per start class and heading: the distinct wall points the profile's turns cross
-    (padded flat offsets), and per turn walk its ops, which of those points it needs, its
-    end offset (flat, unpadded) and end heading. Maze-independent, so cached."""
+    """Per start class: the distinct wall points the profile's turns from it cross (padded
+    flat offsets), and per turn (op, start heading) which of them it needs, its end offset
+    (flat, unpadded) and end heading. Maze-independent, so cached."""
     representative = {"centre": (1, 1), "vwall": (2, 1), "hwall": (1, 2)}
     turn_ops = sorted((op for op in ops if op.is_turn and not op.is_pivot), key=lambda o: o.value)
     result = []
     for cls, (rx, ry) in representative.items():
+        checks: list[int] = []
+        walks = []
+        seen = set()
         for d in ((0, 2, 4, 6) if cls == "centre" else (1, 3, 5, 7)):
-            groups: dict[tuple, list[Op]] = {}
             for op in turn_ops:
                 walk = command_steps(Command(op), (rx, ry, d))
-                if walk is not None:
-                    groups.setdefault((tuple(walk[0]), walk[1]), []).append(op)
-            checks: list[int] = []
-            walks = []
-            for (steps, d_end), group in groups.items():
+                if walk is None:
+                    continue
+                key = (d, tuple(walk[0]), walk[1])
+                if key in seen:
+                    raise AssertionError(f"two turns share the walk of {op.value}")
+                seen.add(key)
                 x = y = 0
                 need = []
-                for dx, dy in steps:
+                for dx, dy in walk[0]:
                     x, y = x + dx, y + dy
-                    if (rx + x + ry + y) % 2 == 1:  # a wall midpoint (centres after an open wall are inside)
+                    if (rx + x + ry + y) % 2 == 1:  # a wall midpoint; centres after an open wall are inside
                         offset = x * py_ + y
                         if offset not in checks:
                             checks.append(offset)
                         need.append(checks.index(offset))
-                walks.append((tuple(group), tuple(need), x * gy + y, d_end))
-            if walks:
-                result.append((cls, d, np.array(checks, np.int64), tuple(walks)))
+                walks.append((op, d, need, x * gy + y, walk[1]))
+        if not walks:
+            continue
+        need_mask = np.zeros((len(checks), len(walks)), np.float32)
+        for i, (_, _, need, _, _) in enumerate(walks):
+            need_mask[need, i] = 1.0
+        result.append((cls, np.array(checks, np.int64), need_mask,
+                       tuple(op for op, *_ in walks),
+                       np.array([d for _, d, *_ in walks], np.int64),
+                       np.array([end for *_, end, _ in walks], np.int64),
+                       np.array([de for *_, de in walks], np.int64)))
     return tuple(result)
+
+
+@lru_cache(maxsize=16)
+def _compact_index(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice node ids (point * 8 + heading) of real states only: orthogonal headings at
+    cell centres, diagonal ones on wall midpoints; the map to and from compact ids."""
+    xs, ys = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
+    xs, ys = xs.ravel(), ys.ravel()
+    centre = (xs % 2 == 1) & (ys % 2 == 1)
+    wall = (xs + ys) % 2 == 1
+    d = np.arange(8)
+    real = (centre[:, None] & (d[None, :] % 2 == 0)) | (wall[:, None] & (d[None, :] % 2 == 1))
+    compact_to_full = np.flatnonzero(real.ravel())
+    full_to_compact = np.full(gx * gy * 8, -1, np.int64)
+    full_to_compact[compact_to_full] = np.arange(len(compact_to_full))
+    return full_to_compact, compact_to_full
+
+
+def _walk_points(program: Iterable[Command], pose: Pose) -> list[tuple[int, int]]:
+    """The lattice points of a program known to be a valid walk (no wall checks)."""
+    x, y, d = pose
+    points = [(x, y)]
+    for command in program:
+        walk = command_steps(command, (x, y, d))
+        if walk is None:
+            raise InvalidMazeError(f"{command.text} cannot start at pose {(x, y, d)}")
+        for dx, dy in walk[0]:
+            x, y = x + dx, y + dy
+            points.append((x, y))
+        d = walk[1]
+    return points
 
 
 @lru_cache(maxsize=16)
@@ -572,34 +631,32 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
         if flag == 1 and s == model.end_speed:
             g.terminal.append(layer * nodes + goal_states_along)
 
-    # ---- smooth turns: each walk once per start class and heading, cheapest op per speed
+    # ---- smooth turns: all walks from a start class at once
     if turn_ops:
-        for cls, d, checks, walks in _turn_templates(ops, gy, py_):
+        free_layers = [(g.layers[(0, u)], u) for u in free_speeds]
+        for cls, checks, need_mask, walk_ops, d_start, end, d_end in _turn_templates(ops, gy, py_):
             points = classes[cls]
             if not len(points):
                 continue
-            q0 = q_all[points]
-            open_at = pad_flat[q0[:, None] + checks[None, :]]
-            diag = d % 2 == 1
-            for group, need, end, d_end in walks:
-                ok = open_at[:, need[0]].copy() if need else np.ones(len(points), bool)
-                for column in need[1:]:
-                    ok &= open_at[:, column]
-                p0 = points[ok]
-                if not len(p0):
-                    continue
-                src_nodes = p0 * 8 + d
-                dst_nodes = (p0 + end) * 8 + d_end
-                for v_out in sorted({turn_speed[op] for op in group}):
-                    members = tuple(op for op in group if turn_speed[op] == v_out)
-                    dst_layer = g.layers[(0, v_out)] * nodes
-                    sources = [(g.layers[(0, u)], u) for u in free_speeds]
-                    if not collapsed and v_out in after_speeds:
-                        sources.append((g.layers[(1, v_out)], v_out))
-                    for src_layer, u in sources:
-                        w = _turn_weight(model, members, u, diag)
-                        if math.isfinite(w):
-                            g.add(src_layer * nodes + src_nodes, dst_layer + dst_nodes, w)
+            closed = (~pad_flat[q_all[points][:, None] + checks[None, :]]).astype(np.float32)
+            p_idx, w_idx = np.nonzero(closed @ need_mask == 0)  # no needed wall closed
+            if not len(p_idx):
+                continue
+            p0 = points[p_idx]
+            src_nodes = p0 * 8 + d_start[w_idx]
+            dst_nodes = (p0 + end[w_idx]) * 8 + d_end[w_idx]
+            diag = cls != "centre"
+            v_out = [turn_speed[op] for op in walk_ops]
+            dst_layer = np.array([g.layers[(0, v)] for v in v_out], np.int64)[w_idx] * nodes + dst_nodes
+            for src_layer, u in free_layers:
+                weights = np.array([_turn_weight(model, (op,), u, diag) for op in walk_ops])[w_idx]
+                g.add(src_layer * nodes + src_nodes, dst_layer, weights)
+            if not collapsed:
+                after = np.array([g.layers.get((1, v), -1) for v in v_out], np.int64)[w_idx]
+                keep = after >= 0
+                weights = np.array([_turn_weight(model, (op,), v, diag)
+                                    for op, v in zip(walk_ops, v_out)])[w_idx]
+                g.add(after[keep] * nodes + src_nodes[keep], dst_layer[keep], weights[keep])
 
     # ---- pivots and STOP (at cell centres; STOP also on diagonals)
     if not collapsed:
@@ -622,39 +679,41 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
                     w = _turn_weight(model, (Op.STOP,), u, d % 2 == 1)
                     g.add(g.layers[(0, u)] * nodes + points * 8 + d, rest * nodes + points * 8 + d, w)
 
-    # ---- straights
-    runs = _lattice_runs(grid)
+    # ---- straights: all headings of a kind at once
+    along_runs, diagonal_runs = _straight_runs(maze, grid)
     straight_ops = [Op.FORWARD] + ([Op.DIAGONAL] if Op.DIAGONAL in ops else [])
     for op in straight_ops:
         diag = op == Op.DIAGONAL
         points = wall_p if diag else centre_p
-        for d in ((1, 3, 5, 7) if diag else (0, 2, 4, 6)):
-            r = runs[d].ravel()[points]
-            counts = r if diag else r // 2
-            have = counts > 0
-            if not have.any():
-                continue
-            starts, counts = points[have], counts[have]
-            kmax = int(counts.max())
-            total = int(counts.sum())
-            rep_start = np.repeat(starts, counts)
-            k = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts) + 1
-            dx, dy = DIRS[d]
-            step = (dx * gy + dy) * (1 if diag else 2)
-            src_nodes = rep_start * 8 + d
-            dst_nodes = (rep_start + k * step) * 8 + d
-            if collapsed:
-                v = model.start_speed
-                times, _ = _straight_table(model, op, v, v, kmax)
-                layer = g.layers[(0, v)] * nodes
-                g.add(layer + src_nodes, layer + dst_nodes, times[k])
-                continue
-            for u in free_speeds:
-                for w_exit in after_speeds:
-                    times, _ = _straight_table(model, op, u, w_exit, kmax)
-                    weights = times[k]
-                    fine = np.isfinite(weights)
-                    if fine.any():
-                        g.add(g.layers[(0, u)] * nodes + src_nodes[fine],
-                              g.layers[(1, w_exit)] * nodes + dst_nodes[fine], weights[fine])
+        headings = np.array((1, 3, 5, 7) if diag else (0, 2, 4, 6), np.int64)
+        counts = (diagonal_runs if diag else along_runs)[:, points].ravel()
+        have = np.flatnonzero(counts)
+        if not len(have):
+            continue
+        counts = counts[have]
+        heading = headings[have // len(points)]
+        starts = points[have % len(points)]
+        total = int(counts.sum())
+        rep = np.repeat(np.arange(len(have)), counts)
+        k = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts) + 1
+        dirs = np.array(DIRS, np.int64)
+        step = (dirs[:, 0] * gy + dirs[:, 1]) * (1 if diag else 2)
+        d_rep = heading[rep]
+        start_rep = starts[rep]
+        src_nodes = start_rep * 8 + d_rep
+        dst_nodes = (start_rep + k * step[d_rep]) * 8 + d_rep
+        if collapsed:
+            v = model.start_speed
+            times, _ = _straight_table(model, op, v, v)
+            layer = g.layers[(0, v)] * nodes
+            g.add(layer + src_nodes, layer + dst_nodes, times[k])
+            continue
+        for u in free_speeds:
+            for w_exit in after_speeds:
+                times, _ = _straight_table(model, op, u, w_exit)
+                weights = times[k]
+                fine = np.isfinite(weights)
+                if fine.any():
+                    g.add(g.layers[(0, u)] * nodes + src_nodes[fine],
+                          g.layers[(1, w_exit)] * nodes + dst_nodes[fine], weights[fine])
     return g
