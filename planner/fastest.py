@@ -342,15 +342,14 @@ def _straight_runs(maze: Maze, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray
     diagonal = np.zeros((4, gx * gy), np.int64)
     ne, ne_ok, se, se_ok = _diagonal_lines(gx, gy)
     flat = np.append(grid.ravel(), False)
-    for slot, lines, ok, forward in ((0, ne, ne_ok, True), (1, se, se_ok, True),
-                                     (2, ne, ne_ok, False), (3, se, se_ok, False)):
+    for lines, ok, forward_slot, backward_slot in ((ne, ne_ok, 0, 2), (se, se_ok, 1, 3)):
         values = flat[lines]
         ahead = np.zeros(values.shape, np.int64)
-        if forward:
-            ahead[:, :-1] = _first_run(values)[:, 1:]
-        else:
-            ahead[:, 1:] = _first_run(values[:, ::-1])[:, ::-1][:, :-1]
-        diagonal[slot, lines[ok]] = ahead[ok]
+        ahead[:, :-1] = _first_run(values)[:, 1:]
+        diagonal[forward_slot, lines[ok]] = ahead[ok]
+        ahead[:, :-1] = 0
+        ahead[:, 1:] = _first_run(values[:, ::-1])[:, ::-1][:, :-1]
+        diagonal[backward_slot, lines[ok]] = ahead[ok]
     return along.reshape(4, gx * gy), diagonal
 
 
@@ -360,7 +359,8 @@ class _Graph:
     def __init__(self, maze: Maze, model: TimingModel, profile: Profile) -> None:
         self.maze, self.model, self.profile = maze, model, profile
         self.gx, self.gy = 2 * maze.width + 1, 2 * maze.height + 1
-        self.nodes = self.gx * self.gy * 8
+        self.full_to_compact, self.compact_to_full = _compact_index(self.gx, self.gy)
+        self.nodes = len(self.compact_to_full)  # states per layer
         self.src: list[np.ndarray] = []
         self.dst: list[np.ndarray] = []
         self.weight: list[np.ndarray] = []
@@ -380,30 +380,23 @@ class _Graph:
         if len(src):
             self.src.append(src)
             self.dst.append(dst)
-            self.weight.append(np.full(src.shape, weight) if np.isscalar(weight) else weight)
+            self.weight.append(weight if isinstance(weight, np.ndarray) else np.full(src.shape, weight))
 
     def solve(self) -> FastestPlan:
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
 
         maze, model = self.maze, self.model
-        full_to_compact, compact_to_full = _compact_index(self.gx, self.gy)
-        per_layer = len(compact_to_full)
-        n = per_layer * len(self.layers)
-
-        def compact(states: np.ndarray) -> np.ndarray:
-            layer, node = np.divmod(states, self.nodes)
-            return layer * per_layer + full_to_compact[node]
-
-        start_full = self.layers[self.start_layer] * self.nodes + self.node(*start_pose(maze))
-        start = int(compact(np.array([start_full]))[0])
-        src = compact(np.concatenate(self.src)) if self.src else np.zeros(0, np.int64)
-        dst = compact(np.concatenate(self.dst)) if self.dst else np.zeros(0, np.int64)
+        n = self.nodes * len(self.layers)
+        start = self.layers[self.start_layer] * self.nodes + self.node(*start_pose(maze))
+        src = np.concatenate(self.src) if self.src else np.zeros(0, np.int64)
+        dst = np.concatenate(self.dst) if self.dst else np.zeros(0, np.int64)
         weight = np.concatenate(self.weight) if self.weight else np.zeros(0)
         coo = coo_matrix((weight, (src, dst)), shape=(n, n))
         coo.has_canonical_format = True  # no duplicate edges by construction: skip summing them
-        dist, pred = dijkstra(coo.tocsr(), directed=True, indices=start, return_predecessors=True)
-        terminal = compact(np.concatenate(self.terminal))
+        dist, pred, _ = dijkstra(coo.tocsr(), directed=True, indices=start,
+                                 return_predecessors=True, min_only=True)
+        terminal = np.concatenate(self.terminal)
         best = int(terminal[np.argmin(dist[terminal])]) if len(terminal) else -1
         if best < 0 or not np.isfinite(dist[best]):
             raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
@@ -413,9 +406,7 @@ class _Graph:
             path.append(int(pred[path[-1]]))
         path.reverse()
         steps = np.diff(dist[path]) if len(path) > 1 else np.zeros(0)
-        layer, node = np.divmod(np.array(path), per_layer)
-        states = (layer * self.nodes + compact_to_full[node]).tolist()
-        breakdown = self.commands(states, steps.tolist())
+        breakdown = self.commands(path, steps.tolist())
         program = tuple(command for command, _ in breakdown)
         merged = merge_straights(program) if self.collapsed else program
         if merged != program or (program and program[-1].op.is_straight is False
@@ -428,15 +419,16 @@ class _Graph:
                 total += t
         if not math.isclose(total, float(dist[best]), rel_tol=1e-9, abs_tol=1e-9):
             raise TimingModelError(f"internal: planned {dist[best]} s but the program times {total} s")
-        return FastestPlan(route_of(_walk_points(program, start_pose(maze)), maze.start_heading),
+        return FastestPlan(_route_unchecked(_walk_points(program, start_pose(maze)), maze.start_heading),
                            program, total, tuple(breakdown), self.profile.name, model.name)
 
     def node(self, x: int, y: int, d: int) -> int:
-        return (x * self.gy + y) * 8 + d
+        """The compact id of a pose (within a layer)."""
+        return int(self.full_to_compact[(x * self.gy + y) * 8 + d])
 
     def unpack(self, state: int) -> tuple[Pose, tuple[int, float]]:
         layer, node = divmod(state, self.nodes)
-        p, d = divmod(node, 8)
+        p, d = divmod(int(self.compact_to_full[node]), 8)
         x, y = divmod(p, self.gy)
         return (x, y, d), self.layer_keys[layer]
 
@@ -550,11 +542,31 @@ def _compact_index(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
     return full_to_compact, compact_to_full
 
 
+def _route_unchecked(points: Sequence[tuple[int, int]], start_heading: Heading) -> Route:
+    """:func:`route_of` for a walk the planner made: its cells are neighbours by
+    construction, so the Route is built without re-checking each step (a hot path)."""
+    cells: list[Cell] = []
+    for x, y in points:
+        if x & y & 1:
+            cell = ((x - 1) // 2, (y - 1) // 2)
+            if not cells or cells[-1] != cell:
+                cells.append(cell)
+    route = object.__new__(Route)
+    object.__setattr__(route, "cells", tuple(cells))
+    object.__setattr__(route, "start_heading", start_heading)
+    return route
+
+
 def _walk_points(program: Iterable[Command], pose: Pose) -> list[tuple[int, int]]:
     """The lattice points of a program known to be a valid walk (no wall checks)."""
     x, y, d = pose
     points = [(x, y)]
     for command in program:
+        if command.op == Op.FORWARD:
+            dx, dy = DIRS[d]
+            points.extend((x + j * dx, y + j * dy) for j in range(1, 2 * command.count + 1))
+            x, y = points[-1]
+            continue
         walk = command_steps(command, (x, y, d))
         if walk is None:
             raise InvalidMazeError(f"{command.text} cannot start at pose {(x, y, d)}")
@@ -606,8 +618,9 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
     collapsed = (not pivots and len(speeds_used) <= 1
                  and speeds_used <= {model.start_speed} and model.start_speed == model.end_speed)
     g.collapsed = collapsed
-    goal_nodes = np.array([g.node(2 * x + 1, 2 * y + 1, 0) for x, y in maze.goals], np.int64)
-    goal_states_along = (goal_nodes[:, None] + np.array([0, 2, 4, 6])[None, :]).ravel()
+    goal_full = np.array([((2 * x + 1) * gy + 2 * y + 1) * 8 for x, y in maze.goals], np.int64)
+    f2c = g.full_to_compact
+    goal_states_along = f2c[(goal_full[:, None] + np.array([0, 2, 4, 6])[None, :]).ravel()]
 
     # layers: free states by speed, after-straight states by exit speed
     if collapsed:
@@ -643,8 +656,8 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
             if not len(p_idx):
                 continue
             p0 = points[p_idx]
-            src_nodes = p0 * 8 + d_start[w_idx]
-            dst_nodes = (p0 + end[w_idx]) * 8 + d_end[w_idx]
+            src_nodes = f2c[p0 * 8 + d_start[w_idx]]
+            dst_nodes = f2c[(p0 + end[w_idx]) * 8 + d_end[w_idx]]
             diag = cls != "centre"
             v_out = [turn_speed[op] for op in walk_ops]
             dst_layer = np.array([g.layers[(0, v)] for v in v_out], np.int64)[w_idx] * nodes + dst_nodes
@@ -669,7 +682,7 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
                     sources.append((g.layers[(1, 0.0)], 0.0))
                 for src_layer, u in sources:
                     w = _turn_weight(model, (op,), u, False)
-                    g.add(src_layer * nodes + centre_p * 8 + d, rest * nodes + centre_p * 8 + d_end, w)
+                    g.add(src_layer * nodes + f2c[centre_p * 8 + d], rest * nodes + f2c[centre_p * 8 + d_end], w)
         for d in range(8):
             if d % 2 == 1 and not has_diag:
                 continue
@@ -677,7 +690,8 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
             for u in free_speeds:
                 if u > 0:
                     w = _turn_weight(model, (Op.STOP,), u, d % 2 == 1)
-                    g.add(g.layers[(0, u)] * nodes + points * 8 + d, rest * nodes + points * 8 + d, w)
+                    here = f2c[points * 8 + d]
+                    g.add(g.layers[(0, u)] * nodes + here, rest * nodes + here, w)
 
     # ---- straights: all headings of a kind at once
     along_runs, diagonal_runs = _straight_runs(maze, grid)
@@ -700,8 +714,8 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
         step = (dirs[:, 0] * gy + dirs[:, 1]) * (1 if diag else 2)
         d_rep = heading[rep]
         start_rep = starts[rep]
-        src_nodes = start_rep * 8 + d_rep
-        dst_nodes = (start_rep + k * step[d_rep]) * 8 + d_rep
+        src_nodes = f2c[start_rep * 8 + d_rep]
+        dst_nodes = f2c[(start_rep + k * step[d_rep]) * 8 + d_rep]
         if collapsed:
             v = model.start_speed
             times, _ = _straight_table(model, op, v, v)

@@ -318,7 +318,9 @@ def _check_exact(maze: Maze, preset: str, profile: str) -> None:
     except NoRouteError:
         assert not goal_reachable(maze, model, profile)
         return
-    trace(plan.program, maze.known())  # the plan is a real walk
+    points, _ = trace(plan.program, maze.known())  # the plan is a real walk
+    from planner.fastest import route_of
+    assert route_of(points, maze.start_heading) == plan.route  # and its route a checked Route
     assert time_program(plan.program, model).time_s == plan.time_s
     found = brute_force(maze, model, profile, plan.time_s)
     assert found == pytest.approx(plan.time_s, abs=1e-9), (found, plan.time_s)
