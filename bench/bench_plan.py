@@ -7,6 +7,9 @@ hand on a quiet machine.
 
     .venv/bin/python bench/bench_plan.py [--timing kerikun-halfsize] [--repeats 5] [--json]
 
+``--compare`` also runs the shortest-versus-fastest comparison over every readable corpus
+file for each preset and profile and writes ``bench/results/compare_corpus.tsv``.
+
 Writes ``bench/results/kerikun_parity.tsv``: every kerikun11 maze, the library's reference
 cost where one was measured, and the planner's cost with the library's move set
 (``kerikun-fast``), with the full ``diagonal`` profile, and unrounded.
@@ -94,11 +97,43 @@ def parity_rows():
     return rows
 
 
+def compare_corpus(path: Path) -> list[dict]:
+    from planner.compare import compare_maze, summarise
+
+    files = [p for p in sorted(CORPUS.rglob("*")) if p.is_file() and p.suffix.lower() in SUFFIXES]
+    mazes = []
+    for file in files:
+        try:
+            mazes.append((file, load_maze(file)))
+        except (PlannerError, OSError):
+            continue
+    rows = []
+    for preset in ("stuart", "kerikun-halfsize", "classic"):
+        model = load_timing(preset)
+        for profile in ("pivot", "smooth", "diagonal"):
+            s = summarise(compare_maze(m, model, profile, str(f)) for f, m in mazes)
+            rows.append({"timing": preset, "profile": profile, "files": s.mazes,
+                         "compared": s.compared,
+                         "median_saved_s": round(s.median_saved_s, 4),
+                         "median_saved_pct": round(100 * s.median_saved_fraction, 2),
+                         "mean_saved_s": round(s.mean_saved_s, 4),
+                         "mean_saved_pct": round(100 * s.mean_saved_fraction, 2),
+                         "max_saved_s": round(s.max_saved_s, 4),
+                         "max_saved_pct": round(100 * s.max_saved_fraction, 2)})
+    with open(path, "w", encoding="utf-8") as out:
+        out.write("\t".join(rows[0]) + "\n")
+        for row in rows:
+            out.write("\t".join(str(v) for v in row.values()) + "\n")
+    return rows
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timing", default="kerikun-halfsize")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--compare", action="store_true",
+                        help="also summarise micromouse compare over the corpus per preset and profile")
     parser.add_argument("--tsv", default=str(ROOT / "bench" / "results" / "kerikun_parity.tsv"))
     args = parser.parse_args()
     if not CORPUS.is_dir():
@@ -123,8 +158,10 @@ def main() -> int:
             for row in rows:
                 out.write("\t".join("" if row[c] is None else str(row[c]) for c in columns) + "\n")
     parity = [r for r in rows if r["reference_ms"] is not None]
+    compared = compare_corpus(ROOT / "bench" / "results" / "compare_corpus.tsv") if args.compare else []
     if args.json:
-        print(json.dumps({"timing": model.name, "plan_time": results, "parity": parity}, indent=2))
+        print(json.dumps({"timing": model.name, "plan_time": results, "parity": parity,
+                          "compare": compared}, indent=2))
         return 0
     print(f"planning time, timing {model.name} (plan_fastest end to end, median of {args.repeats})")
     for key, r in results.items():
@@ -135,6 +172,10 @@ def main() -> int:
         for r in parity:
             print(f"  {r['maze']:20s} {r['reference_ms']:9d} {r['library_moves_ms']:9.0f} "
                   f"{r['diagonal_ms']:9.0f} {r['diagonal_unrounded_ms']:10.2f}")
+    for r in compared:
+        print(f"  compare {r['timing']:17s} {r['profile']:9s} {r['compared']}/{r['files']}: saved median "
+              f"{r['median_saved_s']} s ({r['median_saved_pct']}%), mean {r['mean_saved_s']} s "
+              f"({r['mean_saved_pct']}%), max {r['max_saved_s']} s ({r['max_saved_pct']}%)")
     return 0
 
 
