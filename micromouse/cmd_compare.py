@@ -57,10 +57,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"{'maze':40s} {'bfs mv':>6s} {'turns':>5s} {'time s':>8s}  {'fast mv':>7s} {'turns':>5s} {'time s':>8s}  {'saved s':>8s} {'saved':>6s}")
         for r in rows:
             b, f = r.bfs, r.fastest
-            print(f"{os.path.basename(r.name)[-40:]:40s} {_fmt(b and b.moves, 'd'):>6s} {_fmt(b and b.turns, 'd'):>5s} "
-                  f"{_fmt(b and b.time_s, '.3f'):>8s}  {_fmt(f and f.moves, 'd'):>7s} "
-                  f"{_fmt(f and f.turns, 'd'):>5s} {_fmt(f and f.time_s, '.3f'):>8s}  "
-                  f"{_fmt(r.saved_s, '.3f'):>8s} {_fmt(r.saved_fraction and 100 * r.saved_fraction, '.1f'):>5s}%")
+            fraction = r.saved_fraction
+            print(f"{os.path.basename(r.name)[-40:]:40s} "
+                  f"{_fmt(None if b is None else b.moves, 'd'):>6s} {_fmt(None if b is None else b.turns, 'd'):>5s} "
+                  f"{_fmt(None if b is None else b.time_s, '.3f'):>8s}  "
+                  f"{_fmt(None if f is None else f.moves, 'd'):>7s} {_fmt(None if f is None else f.turns, 'd'):>5s} "
+                  f"{_fmt(None if f is None else f.time_s, '.3f'):>8s}  {_fmt(r.saved_s, '.3f'):>8s} "
+                  f"{_fmt(None if fraction is None else 100 * fraction, '.1f'):>5s}%")
         s = summary
         print(f"{s.compared} of {s.mazes} mazes compared (the rest: no route with this profile)")
         print(f"saved: median {_fmt(s.median_saved_s, '.3f')} s ({_fmt(100 * s.median_saved_fraction, '.1f')}%), "

@@ -254,7 +254,7 @@ def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot
     only the profile's commands and known-open walls (unknown walls count as walls)."""
     profile = get_profile(profile)
     for op in profile.smooth_turns:
-        model.turn(turn_kind(op))  # raises when the model lacks a turn the profile uses
+        model.turn(turn_kind(op) or "")  # raises when the model lacks a turn the profile uses
     graph = _build_graph(maze.known(), model, profile)
     return graph.solve()
 
@@ -530,8 +530,8 @@ def _turn_templates(ops: frozenset[Op], gy: int, py_: int) -> tuple:
 def _compact_index(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
     """Lattice node ids (point * 8 + heading) of real states only: orthogonal headings at
     cell centres, diagonal ones on wall midpoints; the map to and from compact ids."""
-    xs, ys = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
-    xs, ys = xs.ravel(), ys.ravel()
+    gridx, gridy = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
+    xs, ys = gridx.ravel(), gridy.ravel()
     centre = (xs % 2 == 1) & (ys % 2 == 1)
     wall = (xs + ys) % 2 == 1
     d = np.arange(8)
@@ -580,8 +580,8 @@ def _walk_points(program: Iterable[Command], pose: Pose) -> list[tuple[int, int]
 @lru_cache(maxsize=16)
 def _lattice_classes(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Flat indices of cell centres, vertical and horizontal wall midpoints; padded offsets."""
-    xs, ys = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
-    xs, ys = xs.ravel(), ys.ravel()
+    gridx, gridy = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
+    xs, ys = gridx.ravel(), gridy.ravel()
     centre = np.flatnonzero((xs % 2 == 1) & (ys % 2 == 1))
     vwall = np.flatnonzero((xs % 2 == 0) & (ys % 2 == 1))
     hwall = np.flatnonzero((xs % 2 == 1) & (ys % 2 == 0))
@@ -611,9 +611,9 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
 
     ops = profile.ops
     turn_ops = list(profile.smooth_turns)
-    pivots = [op for op in (Op.PIVOT_LEFT, Op.PIVOT_RIGHT, Op.PIVOT_AROUND) if op in ops]
+    pivots: list[Op] = [op for op in (Op.PIVOT_LEFT, Op.PIVOT_RIGHT, Op.PIVOT_AROUND) if op in ops]
     has_diag = Op.DIAGONAL in ops or any(turn_kind(op) in ("F45", "F135", "FV90") for op in turn_ops)
-    turn_speed = {op: model.turn(turn_kind(op)).speed for op in turn_ops}
+    turn_speed = {op: model.turn(turn_kind(op) or "").speed for op in turn_ops}
     speeds_used = set(turn_speed.values())
     collapsed = (not pivots and len(speeds_used) <= 1
                  and speeds_used <= {model.start_speed} and model.start_speed == model.end_speed)
@@ -695,7 +695,7 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
 
     # ---- straights: all headings of a kind at once
     along_runs, diagonal_runs = _straight_runs(maze, grid)
-    straight_ops = [Op.FORWARD] + ([Op.DIAGONAL] if Op.DIAGONAL in ops else [])
+    straight_ops: list[Op] = [Op.FORWARD] + ([Op.DIAGONAL] if Op.DIAGONAL in ops else [])
     for op in straight_ops:
         diag = op == Op.DIAGONAL
         points = wall_p if diag else centre_p
