@@ -23,7 +23,12 @@ The planner is Dijkstra over states (pose, speed, whether a straight just ended)
 edges are single commands weighted by the same :func:`planner.timing.duration` that
 :func:`time_program` uses, so ``time_program(plan.program) == plan.time_s`` exactly.
 A straight's exit speed is the entry speed of the command after it, which the state
-carries. The graph is built with numpy and searched with scipy's C Dijkstra.
+carries; programs never put two straights in a row, and STOP only where the mouse moves.
+Where every turn of the profile runs at the run's start and end speed and there are no
+pivots (kerikun11's model), the speed layers collapse into one: stopping can only lose
+time there, and a straight split in two is never faster than the whole one.
+The graph is built with numpy and searched with scipy's C Dijkstra; ``tests/test_fastest``
+proves it exact against a brute force over programs on small mazes.
 """
 
 from __future__ import annotations
@@ -239,13 +244,6 @@ class FastestPlan:
     breakdown: tuple[tuple[Command, float], ...]
     profile: str
     timing: str
-
-
-@dataclass(frozen=True)
-class _Edge:
-    op: Op
-    count: int
-    speed: float | None
 
 
 def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot") -> FastestPlan:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -113,7 +112,7 @@ def test_unknown_walls_count_as_walls():
 
 
 def test_profile_turn_missing_from_model_is_a_timing_error(tmp_path):
-    from planner.timing import dumps_timing, replace_params
+    from planner.timing import replace_params
     model = load_timing("classic")
     lean = replace_params(model, turns=tuple(t for t in model.turns if t[0] != "F135"))
     with pytest.raises(TimingModelError):
