@@ -303,8 +303,8 @@ def _straight_table(model: TimingModel, op: Op, entry: float, exit_: float
 def _first_run(open_: np.ndarray) -> np.ndarray:
     """For each i along axis 1, how many consecutive True start at i (i, i+1, ...)."""
     n = open_.shape[1]
-    idx = np.arange(n)
-    nxt = np.minimum.accumulate(np.where(open_, n, idx)[:, ::-1], axis=1)[:, ::-1]
+    idx = np.arange(n, dtype=np.int16)
+    nxt = np.minimum.accumulate(np.where(open_, np.int16(n), idx)[:, ::-1], axis=1)[:, ::-1]
     return nxt - idx[None, :]
 
 
@@ -588,6 +588,14 @@ def _lattice_classes(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 @lru_cache(maxsize=256)
+def _turn_weights(model: TimingModel, ops: tuple[Op, ...], u: float, diag: bool) -> np.ndarray:
+    """Each op's time when entered at ``u``, as an array (read only)."""
+    weights = np.array([_turn_weight(model, (op,), u, diag) for op in ops])
+    weights.setflags(write=False)
+    return weights
+
+
+@lru_cache(maxsize=256)
 def _turn_weight(model: TimingModel, ops: tuple[Op, ...], u: float, diag: bool) -> float:
     return min(try_duration(Command(op), MotionContext(u, 0.0, None, diag), model) for op in ops)
 
@@ -658,9 +666,12 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
             dst_nodes = f2c[(p0 + end[w_idx]) * 8 + d_end[w_idx]]
             diag = cls != "centre"
             v_out = [turn_speed[op] for op in walk_ops]
-            dst_layer = np.array([g.layers[(0, v)] for v in v_out], np.int64)[w_idx] * nodes + dst_nodes
+            if len(speeds_used) == 1:
+                dst_layer = g.layers[(0, v_out[0])] * nodes + dst_nodes
+            else:
+                dst_layer = np.array([g.layers[(0, v)] for v in v_out], np.int64)[w_idx] * nodes + dst_nodes
             for src_layer, u in free_layers:
-                weights = np.array([_turn_weight(model, (op,), u, diag) for op in walk_ops])[w_idx]
+                weights = _turn_weights(model, walk_ops, u, diag)[w_idx]
                 g.add(src_layer * nodes + src_nodes, dst_layer, weights)
             if not collapsed:
                 after = np.array([g.layers.get((1, v), -1) for v in v_out], np.int64)[w_idx]
