@@ -433,7 +433,11 @@ class _Graph:
     def commands(self, states: Sequence[int], steps: Sequence[float]) -> list[tuple[Command, float]]:
         """Recover the command of each step of the state path (by pose and weight)."""
         self.layer_keys = {v: k for k, v in self.layers.items()}
-        poses = [self.unpack(state) for state in states]
+        layer, node = np.divmod(np.asarray(states, np.int64), self.nodes)
+        point, heading = np.divmod(self.compact_to_full[node], 8)
+        xs, ys = np.divmod(point, self.gy)
+        keys = [self.layer_keys[i] for i in layer.tolist()]
+        poses = list(zip(zip(xs.tolist(), ys.tolist(), heading.tolist()), keys))
         return [self.edge_command(pa, la, pb, lb, step)
                 for (pa, la), (pb, lb), step in zip(poses, poses[1:], steps)]
 
