@@ -155,6 +155,10 @@ class TimingModel:
         kind = turn_kind(command.op)
         return self.turn(kind).speed if kind else 0.0
 
+    def duration(self, command: Command, context: MotionContext) -> float:
+        """Seconds ``command`` takes in ``context``: :func:`duration` with this model."""
+        return duration(command, context, self)
+
     def cruise_speeds(self, op: Op) -> tuple[float | None, ...]:
         """The cruise speeds a straight may ask for: ``speeds`` or just the default (None)."""
         return self.speeds if self.speeds else (None,)

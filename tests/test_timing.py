@@ -66,6 +66,12 @@ def test_kerikun_turn_times():
     assert duration(Command(Op.TURN45_LEFT), ctx, rounded) == pytest.approx(0.256)
 
 
+def test_model_method_is_the_function():
+    model = load_timing("classic")
+    ctx = MotionContext(0.0, 1.4)
+    assert model.duration(Command(Op.FORWARD, 3), ctx) == duration(Command(Op.FORWARD, 3), ctx, model)
+
+
 def test_turn_time_scales_inversely_with_speed():
     turn = load_timing("kerikun-halfsize").turn("F90")
     assert turn.time_at(0.84) == pytest.approx(0.375 / 2)
