@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 from typing import Sequence
 
@@ -38,8 +37,6 @@ def build_parser() -> argparse.ArgumentParser:
         description="From a known maze to a fast run: check mazes, plan routes, time them.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMAND_MODULES:
-        if importlib.util.find_spec(f"micromouse.cmd_{name}") is None:  # TODO(lead): strict once all land
-            continue
         importlib.import_module(f"micromouse.cmd_{name}").register(sub)
     return parser
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 
 MAZE_SUBCOMMANDS = ("maze_check", "maze_generate", "maze_show")
 
@@ -13,6 +12,4 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("maze", help="check, generate and draw maze files")
     maze_sub = parser.add_subparsers(dest="maze_command", metavar="SUBCOMMAND", required=True)
     for name in MAZE_SUBCOMMANDS:
-        if importlib.util.find_spec(f"micromouse.{name}") is None:  # TODO(lead): strict once all land
-            continue
         importlib.import_module(f"micromouse.{name}").register(maze_sub)

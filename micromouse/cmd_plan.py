@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="timing model (stuart, kerikun-halfsize, classic or a TOML file); "
                              "fills time_s. Default for --planner fastest: stuart")
     parser.add_argument("--profile", choices=PROFILES, default="pivot",
-                        help="command set the fastest planner may use (default pivot)")
+                        help="command set the route is run with (default pivot); with bfs or "
+                             "dijkstra and --timing, their route is run as fast as it allows")
     parser.add_argument("--turn-cost", type=float, default=1.0, metavar="CELLS",
                         help="dijkstra: cost of a quarter turn, in cell moves (default 1)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -83,14 +84,14 @@ def plan(maze: Maze, planner: str, *, timing: str | None = None, profile: str = 
         route = search.bfs(known)
     else:
         route = search.dijkstra(known, turn_cost=turn_cost).route
-    program = route.pivot_program()
     if timing is None:
-        return PlanOutcome(planner, route, program)
-    from planner.fastest import time_program
+        return PlanOutcome(planner, route, route.pivot_program())
+    from planner.fastest import fastest_on_route
     from planner.timing import load_timing
 
-    timed = time_program(program, load_timing(timing))
-    return PlanOutcome(planner, route, program, timed.time_s, timed.breakdown, timing, "pivot")
+    # The same route, run as fast as the profile's commands allow.
+    run = fastest_on_route(known, route, load_timing(timing), profile)
+    return PlanOutcome(planner, route, run.program, run.time_s, run.breakdown, timing, profile)
 
 
 def run(args: argparse.Namespace) -> int:

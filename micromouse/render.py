@@ -67,31 +67,32 @@ def write_png(maze: Maze, path: str | Path, routes: Sequence[tuple[str, Route]] 
             if state != WallState.OPEN:
                 segments[state].append([(x, y), (x, y + 1)])
 
-    scale = max(4.0, min(10.0, 0.4 * max(maze.width, maze.height)))
-    figure, axes = plt.subplots(figsize=(scale, scale * maze.height / maze.width + 0.4))
+    side = max(5.0, min(12.0, 0.45 * max(maze.width, maze.height)))
+    figure, axes = plt.subplots(figsize=(side, side * maze.height / maze.width))
     for x, y in maze.goals:
         axes.add_patch(plt.Rectangle((x, y), 1, 1, color="#f5d76e", zorder=0))
     sx, sy = maze.start
     axes.add_patch(plt.Rectangle((sx, sy), 1, 1, color="#9be39b", zorder=0))
-    axes.add_collection(LineCollection(segments[WallState.WALL], colors="black", linewidths=2.5))
+    wall_width = max(1.0, 4.0 - max(maze.width, maze.height) / 12)
+    axes.add_collection(LineCollection(segments[WallState.WALL], colors="black",
+                                       linewidths=wall_width, capstyle="round"))
     axes.add_collection(LineCollection(segments[WallState.UNKNOWN], colors="grey",
                                        linewidths=1, linestyles="dashed"))
     colours = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")
     for index, (label, route) in enumerate(routes):
         xs, ys = _route_points(route)
-        offset = 0.08 * (index - (len(routes) - 1) / 2)
+        offset = 0.12 * (index - (len(routes) - 1) / 2)
         axes.plot([x + offset for x in xs], [y + offset for y in ys], color=colours[index % 4],
-                  linewidth=2.2, label=label, solid_joinstyle="round")
+                  linewidth=2.5, label=label, solid_joinstyle="round", solid_capstyle="round")
     if routes:
-        axes.legend(loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=len(routes),
-                    frameon=False, fontsize=9)
-    axes.set_xlim(-0.2, maze.width + 0.2)
-    axes.set_ylim(-0.2, maze.height + 0.2)
+        axes.legend(loc="upper left", bbox_to_anchor=(0.0, 0.0), ncol=1, frameon=False,
+                    fontsize=10)
+    axes.set_xlim(-0.1, maze.width + 0.1)
+    axes.set_ylim(-0.1, maze.height + 0.1)
     axes.set_aspect("equal")
     axes.axis("off")
     if title:
-        axes.set_title(title, fontsize=10)
-    figure.tight_layout()
+        axes.set_title(title, fontsize=11)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(figure)

@@ -75,3 +75,25 @@ def test_python_dash_m_runs_without_traceback(tmp_path):
     assert done.returncode == 2
     assert "Traceback" not in done.stderr and "bad.txt" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_bfs_with_timing_runs_its_route_as_fast_as_the_profile_allows(capsys):
+    headline = str(ROOT / "mazes" / "headline.txt")
+    assert main(["plan", headline, "--timing", "stuart", "--json"]) == 0
+    shortest = json.loads(capsys.readouterr().out)
+    assert main(["plan", headline, "--planner", "fastest", "--timing", "stuart", "--json"]) == 0
+    fastest = json.loads(capsys.readouterr().out)
+    assert (shortest["moves"], shortest["turns"]) == (13, 11)
+    assert (fastest["moves"], fastest["turns"]) == (21, 3)
+    assert fastest["time_s"] / shortest["time_s"] == pytest.approx(0.72, abs=0.01)
+    assert sum(step["time_s"] for step in fastest["breakdown"]) == pytest.approx(fastest["time_s"])
+    assert main(["plan", headline, "--timing", "kerikun-halfsize", "--profile", "diagonal", "--json"]) == 0
+    diagonal = json.loads(capsys.readouterr().out)
+    assert diagonal["route"] == shortest["route"] and "D" in diagonal["program"]
+
+
+def test_demo_writes_its_picture(tmp_path, capsys):
+    png = tmp_path / "demo.png"
+    assert main(["demo", "--png", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "fastest / shortest time: 0.720" in out and png.stat().st_size > 1000
