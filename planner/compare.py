@@ -108,5 +108,5 @@ def summarise(comparisons: Iterable[Comparison]) -> Summary:
             return (float("nan"),) * 3
         return statistics.median(values), statistics.fmean(values), max(values)
 
-    s, f = stats(saved), stats(fractions)  # type: ignore[arg-type]
+    s, f = stats(saved), stats(fractions)
     return Summary(len(rows), len(saved), *s, *f)

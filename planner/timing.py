@@ -122,7 +122,7 @@ class TimingModel:
                                                        if f.compare)))
 
     def __hash__(self) -> int:  # cached: planner caches key on the model
-        return self._hash  # type: ignore[attr-defined, no-any-return]
+        return self._hash  # type: ignore[attr-defined]
 
     def turn(self, kind: str) -> Turn:
         try:
