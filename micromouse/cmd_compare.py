@@ -12,6 +12,8 @@ import math
 import os
 import sys
 
+from micromouse.cli import EXIT_OK, EXIT_USER_ERROR
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("compare", help="shortest versus fastest route over many mazes",
@@ -69,4 +71,4 @@ def run(args: argparse.Namespace) -> int:
         print(f"saved: median {_fmt(s.median_saved_s, '.3f')} s ({_fmt(100 * s.median_saved_fraction, '.1f')}%), "
               f"mean {_fmt(s.mean_saved_s, '.3f')} s ({_fmt(100 * s.mean_saved_fraction, '.1f')}%), "
               f"max {_fmt(s.max_saved_s, '.3f')} s ({_fmt(100 * s.max_saved_fraction, '.1f')}%)")
-    return 2 if errors else 0
+    return EXIT_USER_ERROR if errors else EXIT_OK

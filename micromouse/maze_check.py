@@ -46,12 +46,12 @@ def describe(report: CheckReport) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from micromouse.output import print_json
+    from micromouse.output import print_json, progress
     from planner.check import CheckReport, check_file
     from planner.errors import PlannerError
 
     reports: list[CheckReport] = []
-    for path in args.files:
+    for path in progress(args.files, label="check"):
         try:
             reports.append(check_file(path))
         except PlannerError as error:
