@@ -323,3 +323,13 @@ def test_permission_error_becomes_one_line(tmp_path, monkeypatch) -> None:
     with pytest.raises(MazeFileError) as info:
         read_maze_file(path)
     assert str(info.value) == f"{path}: permission denied"
+
+
+def test_save_creates_the_folder_and_replaces_whole(tmp_path):
+    from planner.formats import load_maze, save_maze
+
+    target = tmp_path / "new" / "folder" / "m.txt"
+    save_maze(Maze.empty(3, 3), target)
+    save_maze(Maze.empty(4, 4), target)
+    assert load_maze(target).size == (4, 4)
+    assert [p.name for p in target.parent.iterdir()] == ["m.txt"]

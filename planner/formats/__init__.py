@@ -170,8 +170,8 @@ def dump_maze(maze: Maze, fmt: str) -> bytes:
 
 
 def save_maze(maze: Maze, path: str | os.PathLike[str], fmt: str | None = None) -> None:
-    """Write ``maze`` to ``path``; ``fmt`` None picks the format from the suffix
-    (:data:`SUFFIX_FORMATS`)."""
+    """Write ``maze`` to ``path`` (creating its folder; replacing any old file only once the
+    new one is whole); ``fmt`` None picks the format from the suffix (:data:`SUFFIX_FORMATS`)."""
     name = os.fspath(path)
     if fmt is None:
         suffix = Path(name).suffix.lower()
@@ -181,8 +181,14 @@ def save_maze(maze: Maze, path: str | os.PathLike[str], fmt: str | None = None) 
                                  f"{suffix!r}: use one of {', '.join(SUFFIX_FORMATS)} or name "
                                  "the format")
     data = dump_maze(maze, fmt)
+    target = Path(name)
+    partial = target.with_name(f".{target.name}.partial")
     try:
-        with open(name, "wb") as file:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with open(partial, "wb") as file:
             file.write(data)
+        # All or nothing: an interrupted write never leaves a truncated maze behind.
+        os.replace(partial, target)
     except OSError as error:
+        partial.unlink(missing_ok=True)
         raise MazeFileError(f"{name}: cannot write: {error.strerror or error}") from None
