@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Iterable, Sequence
+from typing import Iterable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -251,10 +251,30 @@ def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot
     ``maze.start_heading``, at ``model.start_speed``) to the centre of any goal cell, using
     only the profile's commands and known-open walls (unknown walls count as walls)."""
     profile = get_profile(profile)
-    for op in profile.smooth_turns:
-        model.turn(turn_kind(op) or "")  # raises when the model lacks a turn the profile uses
-    graph = _build_graph(maze.known(), model, profile)
+    _check_turns(model, profile)
+    if maze.has_unknown_walls():  # an already-known maze (the usual case) is used as is
+        maze = maze.known()
+    graph = _build_graph(maze, model, profile)
     return graph.solve()
+
+
+@lru_cache(maxsize=64)
+def _has_diagonal(ops: frozenset[Op]) -> bool:
+    """Whether a profile's commands can reach diagonal poses."""
+    return Op.DIAGONAL in ops or any(turn_kind(op) in ("F45", "F135", "FV90") for op in ops)
+
+
+@lru_cache(maxsize=64)
+def _smooth_turns(profile: Profile) -> tuple[Op, ...]:
+    """``profile.smooth_turns``, computed once per profile (it scans every Op)."""
+    return profile.smooth_turns
+
+
+@lru_cache(maxsize=256)
+def _check_turns(model: TimingModel, profile: Profile) -> None:
+    """Raise when the model lacks a turn the profile uses (a pass is cached, a raise not)."""
+    for op in _smooth_turns(profile):
+        model.turn(turn_kind(op) or "")
 
 
 def fastest_on_route(maze: Maze, route: Route, model: TimingModel, profile: str | Profile = "pivot"
@@ -300,6 +320,41 @@ def _straight_table(model: TimingModel, op: Op, entry: float, exit_: float
     return times, tuple(speeds)
 
 
+@lru_cache(maxsize=16)
+def _straight_starts(gx: int, gy: int, diagonal: bool
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where straights start, in the order of :func:`_straight_runs`'s counts (``along``
+    flat, then ``diagonal`` flat when the profile can go diagonal): the full and compact
+    node id of each start state, the full-id step per count (a cell, or a diagonal
+    segment) and the op's offset into :func:`_straight_times`. Maze-independent."""
+    full_to_compact, _ = _compact_index(gx, gy, diagonal)
+    centre, vwall, hwall, _ = _lattice_classes(gx, gy)
+    dirs = np.array(DIRS, np.int64)
+    parts = [(centre, (0, 2, 4, 6), 2, 0)]
+    if diagonal:
+        parts.append((np.concatenate([vwall, hwall]), (1, 3, 5, 7), 1, _KMAX + 1))
+    first, step, base = [], [], []
+    for points, headings, half_steps, offset in parts:
+        for d in headings:
+            first.append(points * 8 + d)
+            step.append(np.full(len(points), (dirs[d, 0] * gy + dirs[d, 1]) * half_steps * 8))
+            base.append(np.full(len(points), offset))
+    first_all = np.concatenate(first)
+    result = (first_all, full_to_compact[first_all], np.concatenate(step), np.concatenate(base))
+    for array in result:
+        array.setflags(write=False)
+    return result
+
+
+@lru_cache(maxsize=256)
+def _straight_times(model: TimingModel, entry: float, exit_: float) -> np.ndarray:
+    """:func:`_straight_table`'s times for FORWARD then DIAGONAL, one array (read only)."""
+    times = np.concatenate([_straight_table(model, Op.FORWARD, entry, exit_)[0],
+                            _straight_table(model, Op.DIAGONAL, entry, exit_)[0]])
+    times.setflags(write=False)
+    return times
+
+
 def _first_run(open_: np.ndarray) -> np.ndarray:
     """For each i along axis 1, how many consecutive True start at i (i, i+1, ...)."""
     n = open_.shape[1]
@@ -309,46 +364,72 @@ def _first_run(open_: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=16)
-def _diagonal_lines(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Index arrays reading the lattice's wall-midpoint diagonals in order of x: NE lines
-    (x - y odd) and SE lines (x + y odd) as (lines, gx) flat indices, -1 outside, and the
-    mask of real entries."""
-    xs = np.arange(gx)
-    ne_k = np.arange(-(gy - 1), gx)
-    ne_k = ne_k[ne_k % 2 != 0][:, None]               # x - y = k
-    ne_y = xs[None, :] - ne_k
-    ne = np.where((ne_y >= 0) & (ne_y < gy), xs[None, :] * gy + ne_y, -1)
-    se_k = np.arange(1, gx + gy - 1, 2)[:, None]      # x + y = k
-    se_y = se_k - xs[None, :]
-    se = np.where((se_y >= 0) & (se_y < gy), xs[None, :] * gy + se_y, -1)
-    return ne, ne >= 0, se, se >= 0
+def _run_lines(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The lattice read as lines for :func:`_straight_runs`, maze-independent so cached.
+
+    ``lines``: one row per line of lattice points in walking order, for all eight headings
+    (columns and rows through the cell centres; the wall-midpoint diagonals), as flat
+    indices padded at the end with ``gx * gy`` (read as closed). ``along[d // 2, i]``: where
+    in ``lines.ravel()`` the point ahead of cell centre i (in lattice order) is for heading
+    d = N, E, S, W; ``diagonal[(d - 1) // 2, i]`` the same for wall midpoint i (vertical
+    ones then horizontal ones, in lattice order) and d = NE, SE, SW, NW."""
+    centre, vwall, hwall, _ = _lattice_classes(gx, gy)
+    walls = np.concatenate([vwall, hwall])
+    rows: list[list[int]] = []
+    ahead: dict[tuple[int, int], int] = {}  # (heading, flat point) -> row, position ahead
+
+    def add(points: list[tuple[int, int]], d: int) -> None:
+        for i, (x, y) in enumerate(points):
+            ahead[(d, x * gy + y)] = len(rows), i + 1
+        rows.append([x * gy + y for x, y in points])
+
+    for x in range(1, gx, 2):
+        column = [(x, y) for y in range(gy)]
+        add(column, 0)
+        add(column[::-1], 4)
+    for y in range(1, gy, 2):
+        row = [(x, y) for x in range(gx)]
+        add(row, 2)
+        add(row[::-1], 6)
+    for k in range(-(gy - 1), gx):
+        if k % 2:  # x - y = k: a north-east line through wall midpoints
+            line = [(x, x - k) for x in range(gx) if 0 <= x - k < gy]
+            add(line, 1)
+            add(line[::-1], 5)
+    for k in range(1, gx + gy - 1, 2):  # x + y = k: a south-east line
+        line = [(x, k - x) for x in range(gx) if 0 <= k - x < gy]
+        add(line, 3)
+        add(line[::-1], 7)
+    width = max(len(r) for r in rows) + 1  # at least one closed pad after every line
+    lines = np.full((len(rows), width), gx * gy, np.int64)
+    for r, row in enumerate(rows):
+        lines[r, :len(row)] = row
+
+    def picks(headings: tuple[int, ...], points: np.ndarray) -> np.ndarray:
+        out = np.empty((4, len(points)), np.int64)
+        for slot, d in enumerate(headings):
+            for i, p in enumerate(points.tolist()):
+                r, pos = ahead[(d, p)]
+                out[slot, i] = r * width + pos
+        return out
+
+    along, diagonal = picks((0, 2, 4, 6), centre), picks((1, 3, 5, 7), walls)
+    for array in (lines, along, diagonal):
+        array.setflags(write=False)
+    return lines, along, diagonal
 
 
-def _straight_runs(maze: Maze, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """How far straights can run. ``along[d // 2]``: cells ahead of each cell centre for
-    heading d = N, E, S, W; ``diagonal[(d - 1) // 2]``: open wall midpoints ahead of each
-    wall midpoint for d = NE, SE, SW, NW. Both (4, gx * gy) over the lattice, flat."""
+def _straight_runs(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far straights can run. ``along[d // 2, i]``: cells ahead of cell centre i (in
+    lattice order) for heading d = N, E, S, W; ``diagonal[(d - 1) // 2, i]``: open wall
+    midpoints ahead of wall midpoint i (vertical ones then horizontal ones) for d = NE,
+    SE, SW, NW. One run count over every line of the lattice at once."""
     gx, gy = grid.shape
-    w, h = maze.width, maze.height
-    cols = (maze.horizontal_array() == WallState.OPEN).T    # (w, h+1): wall south of (x, y)
-    rows = maze.vertical_array() == WallState.OPEN           # (h, w+1): wall west of (x, y)
-    along = np.zeros((4, gx, gy), np.int64)
-    along[0, 1::2, 1::2] = _first_run(cols[:, 1:])
-    along[1, 1::2, 1::2] = _first_run(rows[:, 1:]).T
-    along[2, 1::2, 1::2] = _first_run(cols[:, :h][:, ::-1])[:, ::-1]
-    along[3, 1::2, 1::2] = _first_run(rows[:, :w][:, ::-1])[:, ::-1].T
-    diagonal = np.zeros((4, gx * gy), np.int64)
-    ne, ne_ok, se, se_ok = _diagonal_lines(gx, gy)
-    flat = np.append(grid.ravel(), False)
-    for lines, ok, forward_slot, backward_slot in ((ne, ne_ok, 0, 2), (se, se_ok, 1, 3)):
-        values = flat[lines]
-        ahead = np.zeros(values.shape, np.int64)
-        ahead[:, :-1] = _first_run(values)[:, 1:]
-        diagonal[forward_slot, lines[ok]] = ahead[ok]
-        ahead[:, :-1] = 0
-        ahead[:, 1:] = _first_run(values[:, ::-1])[:, ::-1][:, :-1]
-        diagonal[backward_slot, lines[ok]] = ahead[ok]
-    return along.reshape(4, gx * gy), diagonal
+    lines, along, diagonal = _run_lines(gx, gy)
+    runs = _first_run(np.append(grid.ravel(), False)[lines]).ravel()
+    # along a column or row the points ahead alternate wall, centre (always open): a cell
+    # is reachable for every two open points
+    return runs[along] // 2, runs[diagonal]
 
 
 class _Graph:
@@ -357,7 +438,8 @@ class _Graph:
     def __init__(self, maze: Maze, model: TimingModel, profile: Profile) -> None:
         self.maze, self.model, self.profile = maze, model, profile
         self.gx, self.gy = 2 * maze.width + 1, 2 * maze.height + 1
-        self.full_to_compact, self.compact_to_full = _compact_index(self.gx, self.gy)
+        self.full_to_compact, self.compact_to_full = _compact_index(self.gx, self.gy,
+                                                                    _has_diagonal(profile.ops))
         self.nodes = len(self.compact_to_full)  # states per layer
         self.src: list[np.ndarray] = []
         self.dst: list[np.ndarray] = []
@@ -417,7 +499,7 @@ class _Graph:
                 total += t
         if not math.isclose(total, float(dist[best]), rel_tol=1e-9, abs_tol=1e-9):
             raise TimingModelError(f"internal: planned {dist[best]} s but the program times {total} s")
-        return FastestPlan(_route_unchecked(_walk_points(program, start_pose(maze)), maze.start_heading),
+        return FastestPlan(_route_of_program(program, start_pose(maze), maze.start_heading),
                            program, total, tuple(breakdown), self.profile.name, model.name)
 
     def node(self, x: int, y: int, d: int) -> int:
@@ -453,18 +535,29 @@ class _Graph:
             times, speeds = _straight_table(model, op, u, lb[1])
             return Command(op, k, speeds[k]), float(times[k])
         cls = "centre" if pa[0] % 2 == 1 and pa[1] % 2 == 1 else ("vwall" if pa[0] % 2 == 0 else "hwall")
-        moves = _moves_by_end(self.profile.ops, cls, pa[2])
         best: tuple[float, Command] | None = None
-        for op in moves.get((pb[0] - pa[0], pb[1] - pa[1], pb[2]), ()):
-            command = Command(op)
-            if model.exit_speed(command, u, 0.0) != lb[1]:
-                continue
-            t = _turn_weight(model, (op,), u, diag)
+        for t, command in _turn_choices(model, self.profile.ops, cls, pa[2],
+                                        (pb[0] - pa[0], pb[1] - pa[1], pb[2]), u, lb[1]):
             if best is None or abs(t - step) < abs(best[0] - step):
                 best = (t, command)
         if best is None:
             raise TimingModelError(f"internal: no command from {pa} to {pb}")
         return best[1], best[0]
+
+
+@lru_cache(maxsize=4096)
+def _turn_choices(model: TimingModel, ops: frozenset[Op], cls: str, d: int,
+                  end: tuple[int, int, int], u: float, v: float) -> tuple[tuple[float, Command], ...]:
+    """The non-straight commands (and their times) that go from a pose of class ``cls``
+    heading ``d``, entered at ``u``, to displacement and heading ``end`` at speed ``v``:
+    the candidates for one turn edge of the graph."""
+    diag = d % 2 == 1
+    choices = []
+    for op in _moves_by_end(ops, cls, d).get(end, ()):
+        command = Command(op)
+        if model.exit_speed(command, u, 0.0) == v:
+            choices.append((_turn_weight(model, (op,), u, diag), command))
+    return tuple(choices)
 
 
 @lru_cache(maxsize=256)
@@ -488,7 +581,7 @@ def _moves_by_end(ops: frozenset[Op], cls: str, d: int) -> dict[tuple[int, int, 
 def _turn_templates(ops: frozenset[Op], gy: int, py_: int) -> tuple:
     """Per start class: the distinct wall points the profile's turns from it cross (padded
     flat offsets), and per turn (op, start heading) which of them it needs, its end offset
-    (flat, unpadded) and end heading. Maze-independent, so cached."""
+    (flat, unpadded), end heading and end displacement (x, y). Maze-independent, so cached."""
     representative = {"centre": (1, 1), "vwall": (2, 1), "hwall": (1, 2)}
     turn_ops = sorted((op for op in ops if op.is_turn and not op.is_pivot), key=lambda o: o.value)
     result = []
@@ -514,69 +607,133 @@ def _turn_templates(ops: frozenset[Op], gy: int, py_: int) -> tuple:
                         if offset not in checks:
                             checks.append(offset)
                         need.append(checks.index(offset))
-                walks.append((op, d, need, x * gy + y, walk[1]))
+                walks.append((op, d, need, x * gy + y, walk[1], (x, y)))
         if not walks:
             continue
         need_mask = np.zeros((len(checks), len(walks)), np.float32)
-        for i, (_, _, need, _, _) in enumerate(walks):
+        for i, (_, _, need, *_) in enumerate(walks):
             need_mask[need, i] = 1.0
         result.append((cls, np.array(checks, np.int64), need_mask,
                        tuple(op for op, *_ in walks),
                        np.array([d for _, d, *_ in walks], np.int64),
-                       np.array([end for *_, end, _ in walks], np.int64),
-                       np.array([de for *_, de in walks], np.int64)))
+                       np.array([end for *_, end, _, _ in walks], np.int64),
+                       np.array([de for *_, de, _ in walks], np.int64),
+                       np.array([xy for *_, xy in walks], np.int64).reshape(-1, 2)))
+    return tuple(result)
+
+
+class _TurnCandidates(NamedTuple):
+    """Every turn of one start class from every lattice point of that class, maze or not.
+
+    ``index[p, c]``: the padded lattice index of the c-th lattice point that some turn from
+    point p must find open: the wall midpoints the turns cross, the start point itself for
+    a wall-midpoint class, and each turn's end point (a cell centre on the lattice is
+    always open, the padding never is: so no turn leaves the lattice through a gap in the
+    boundary); ``need[c, w]``: 1 where walk w needs it. Candidate i (point-major,
+    walk-minor) is walk ``walk[i]`` from compact node ``src[i]`` to compact node ``dst[i]``;
+    it is open in a maze when ``closed @ need`` is 0 for it."""
+
+    cls: str
+    walk_ops: tuple[Op, ...]
+    index: np.ndarray
+    need: np.ndarray
+    walk: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+
+
+@lru_cache(maxsize=32)
+def _turn_candidates(ops: frozenset[Op], gx: int, gy: int) -> tuple[_TurnCandidates, ...]:
+    """The profile's turns laid over the whole lattice, per start class (see
+    :class:`_TurnCandidates`). All the index arithmetic is maze-independent, so it is done
+    once per profile and lattice size; a maze then only picks the open candidates."""
+    py_ = gy + 2 * _PAD
+    full_to_compact, _ = _compact_index(gx, gy, _has_diagonal(ops))
+    centre, vwall, hwall, q_all = _lattice_classes(gx, gy)
+    points_of = {"centre": centre, "vwall": vwall, "hwall": hwall}
+    result = []
+    for cls, checks, need_mask, walk_ops, d_start, _, d_end, shift in _turn_templates(ops, gy, py_):
+        points = points_of[cls]
+        n_walks = len(walk_ops)
+        columns = checks.tolist()
+        rows = [need_mask]
+        if cls != "centre":  # a turn from a wall midpoint needs that wall open too
+            columns.append(0)
+            rows.append(np.ones((1, n_walks), np.float32))
+        ends = (shift[:, 0] * py_ + shift[:, 1]).tolist()
+        end_columns = [e for e in dict.fromkeys(ends) if e not in columns]
+        end_need = np.zeros((len(end_columns), n_walks), np.float32)
+        for w, e in enumerate(ends):
+            if e in end_columns:
+                end_need[end_columns.index(e), w] = 1.0
+        need = np.vstack(rows + [end_need])
+        index = q_all[points][:, None] + np.array(columns + end_columns, np.int64)[None, :]
+        walk = np.tile(np.arange(n_walks), len(points))
+        p0 = np.repeat(points, n_walks)
+        # end point by coordinates (a flat offset would wrap round the lattice's edge)
+        ex, ey = np.divmod(p0, gy)
+        ex, ey = ex + shift[walk, 0], ey + shift[walk, 1]
+        inside = (ex >= 0) & (ex < gx) & (ey >= 0) & (ey < gy)
+        src = full_to_compact[p0 * 8 + d_start[walk]]
+        dst = np.where(inside, full_to_compact[np.where(inside, ex * gy + ey, 0) * 8 + d_end[walk]], 0)
+        for array in (index, need, walk, src, dst):
+            array.setflags(write=False)
+        result.append(_TurnCandidates(cls, walk_ops, index, need, walk, src, dst))
     return tuple(result)
 
 
 @lru_cache(maxsize=16)
-def _compact_index(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray]:
+def _compact_index(gx: int, gy: int, diagonal: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Lattice node ids (point * 8 + heading) of real states only: orthogonal headings at
-    cell centres, diagonal ones on wall midpoints; the map to and from compact ids."""
+    cell centres, diagonal ones on wall midpoints (only where the profile can go diagonal:
+    a third of the states, and the search's setup time grows with them); the map to and
+    from compact ids (-1: no such state)."""
     gridx, gridy = np.meshgrid(np.arange(gx), np.arange(gy), indexing="ij")
     xs, ys = gridx.ravel(), gridy.ravel()
     centre = (xs % 2 == 1) & (ys % 2 == 1)
-    wall = (xs + ys) % 2 == 1
+    wall = ((xs + ys) % 2 == 1) & diagonal
     d = np.arange(8)
     real = (centre[:, None] & (d[None, :] % 2 == 0)) | (wall[:, None] & (d[None, :] % 2 == 1))
     compact_to_full = np.flatnonzero(real.ravel())
-    full_to_compact = np.full(gx * gy * 8, -1, np.int64)
+    full_to_compact = np.full(gx * gy * 8, -1, np.int32)  # int32: what scipy's CSR keeps
     full_to_compact[compact_to_full] = np.arange(len(compact_to_full))
     return full_to_compact, compact_to_full
 
 
-def _route_unchecked(points: Sequence[tuple[int, int]], start_heading: Heading) -> Route:
-    """:func:`route_of` for a walk the planner made: its cells are neighbours by
-    construction, so the Route is built without re-checking each step (a hot path)."""
-    cells: list[Cell] = []
-    for x, y in points:
-        if x & y & 1:
-            cell = ((x - 1) // 2, (y - 1) // 2)
-            if not cells or cells[-1] != cell:
+@lru_cache(maxsize=4096)
+def _command_centres(command: Command, px: int, py: int, d: int
+                     ) -> tuple[tuple[tuple[int, int], ...], int, int, int]:
+    """The cell centres ``command`` passes from a pose of parity (px, py) heading ``d``, as
+    lattice offsets from its start, and its end offset and heading (``command_steps`` only
+    depends on the parity of the start, so this is cached per command and start class)."""
+    walk = command_steps(command, (px, py, d))
+    if walk is None:
+        raise InvalidMazeError(f"{command.text} cannot start at pose {(px, py, d)}")
+    centres = []
+    x = y = 0
+    for dx, dy in walk[0]:
+        x, y = x + dx, y + dy
+        if (px + x) & (py + y) & 1:
+            centres.append((x, y))
+    return tuple(centres), x, y, walk[1]
+
+
+def _route_of_program(program: Iterable[Command], pose: Pose, start_heading: Heading) -> Route:
+    """:func:`route_of` (:func:`trace`'s points) for a program the planner made: a valid walk
+    by construction, so neither walls nor neighbouring cells are re-checked (a hot path)."""
+    x, y, d = pose
+    cells: list[Cell] = [((x - 1) // 2, (y - 1) // 2)]  # the start pose is a cell centre
+    for command in program:
+        centres, ex, ey, d = _command_centres(command, x & 1, y & 1, d)
+        for ox, oy in centres:
+            cell = ((x + ox - 1) // 2, (y + oy - 1) // 2)
+            if cell != cells[-1]:
                 cells.append(cell)
+        x, y = x + ex, y + ey
     route = object.__new__(Route)
     object.__setattr__(route, "cells", tuple(cells))
     object.__setattr__(route, "start_heading", start_heading)
     return route
-
-
-def _walk_points(program: Iterable[Command], pose: Pose) -> list[tuple[int, int]]:
-    """The lattice points of a program known to be a valid walk (no wall checks)."""
-    x, y, d = pose
-    points = [(x, y)]
-    for command in program:
-        if command.op == Op.FORWARD:
-            dx, dy = DIRS[d]
-            points.extend((x + j * dx, y + j * dy) for j in range(1, 2 * command.count + 1))
-            x, y = points[-1]
-            continue
-        walk = command_steps(command, (x, y, d))
-        if walk is None:
-            raise InvalidMazeError(f"{command.text} cannot start at pose {(x, y, d)}")
-        for dx, dy in walk[0]:
-            x, y = x + dx, y + dy
-            points.append((x, y))
-        d = walk[1]
-    return points
 
 
 @lru_cache(maxsize=16)
@@ -620,9 +777,9 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
     centre_p = centre_all
 
     ops = profile.ops
-    turn_ops = list(profile.smooth_turns)
+    turn_ops = list(_smooth_turns(profile))
     pivots: list[Op] = [op for op in (Op.PIVOT_LEFT, Op.PIVOT_RIGHT, Op.PIVOT_AROUND) if op in ops]
-    has_diag = Op.DIAGONAL in ops or any(turn_kind(op) in ("F45", "F135", "FV90") for op in turn_ops)
+    has_diag = _has_diagonal(ops)
     turn_speed = {op: model.turn(turn_kind(op) or "").speed for op in turn_ops}
     speeds_used = set(turn_speed.values())
     collapsed = (not pivots and len(speeds_used) <= 1
@@ -653,94 +810,114 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
             g.terminal.append(layer * nodes + goal_states_along)
         if flag == 1 and s == model.end_speed:
             g.terminal.append(layer * nodes + goal_states_along)
+    start_x, start_y, start_d = start_pose(maze)
+    start_node = g.node(start_x, start_y, start_d)
+    # A free layer at a speed no turn runs at (the start speed, where it is no turn's) is
+    # entered by no command (pivots and STOP enter the rest layer): only the start state is
+    # in it, so only the start's commands are added from it.
+    start_only = set() if collapsed else {u for u in free_speeds if u != 0.0 and u not in speeds_used}
 
-    # ---- smooth turns: all walks from a start class at once
+    # ---- smooth turns: every open candidate of a start class at once
     if turn_ops:
         free_layers = [(g.layers[(0, u)], u) for u in free_speeds]
-        for cls, checks, need_mask, walk_ops, d_start, end, d_end in _turn_templates(ops, gy, py_):
-            points = classes[cls]
-            if not len(points):
+        for cand in _turn_candidates(ops, gx, gy):
+            closed = (~pad_flat[cand.index]).astype(np.float32)
+            idx = np.flatnonzero(closed @ cand.need == 0)  # no needed point closed
+            if not len(idx):
                 continue
-            closed = (~pad_flat[q_all[points][:, None] + checks[None, :]]).astype(np.float32)
-            p_idx, w_idx = np.nonzero(closed @ need_mask == 0)  # no needed wall closed
-            if not len(p_idx):
+            walk, src_nodes, dst_nodes = cand.walk[idx], cand.src[idx], cand.dst[idx]
+            walk_ops = cand.walk_ops
+            diag = cand.cls != "centre"
+            if collapsed:  # one layer, layer 0
+                g.add(src_nodes, dst_nodes, _turn_weights(model, walk_ops, model.start_speed, diag)[walk])
                 continue
-            p0 = points[p_idx]
-            src_nodes = f2c[p0 * 8 + d_start[w_idx]]
-            dst_nodes = f2c[(p0 + end[w_idx]) * 8 + d_end[w_idx]]
-            diag = cls != "centre"
             v_out = [turn_speed[op] for op in walk_ops]
             if len(speeds_used) == 1:
                 dst_layer = g.layers[(0, v_out[0])] * nodes + dst_nodes
             else:
-                dst_layer = np.array([g.layers[(0, v)] for v in v_out], np.int64)[w_idx] * nodes + dst_nodes
+                dst_layer = np.array([g.layers[(0, v)] for v in v_out], np.int64)[walk] * nodes + dst_nodes
             for src_layer, u in free_layers:
-                weights = _turn_weights(model, walk_ops, u, diag)[w_idx]
-                g.add(src_layer * nodes + src_nodes, dst_layer, weights)
+                weights = _turn_weights(model, walk_ops, u, diag)[walk]
+                if u in start_only:
+                    at = src_nodes == start_node
+                    g.add(src_layer * nodes + src_nodes[at], dst_layer[at], weights[at])
+                else:
+                    g.add(src_layer * nodes + src_nodes, dst_layer, weights)
             if not collapsed:
-                after = np.array([g.layers.get((1, v), -1) for v in v_out], np.int64)[w_idx]
+                after = np.array([g.layers.get((1, v), -1) for v in v_out], np.int64)[walk]
                 keep = after >= 0
                 weights = np.array([_turn_weight(model, (op,), v, diag)
-                                    for op, v in zip(walk_ops, v_out)])[w_idx]
+                                    for op, v in zip(walk_ops, v_out)])[walk]
                 g.add(after[keep] * nodes + src_nodes[keep], dst_layer[keep], weights[keep])
 
     # ---- pivots and STOP (at cell centres; STOP also on diagonals)
     if not collapsed:
         rest = g.layers[(0, 0.0)]
+        start_point = np.array([start_x * gy + start_y], np.int64)
+        no_point = start_point[:0]
+
+        def sources_at(u: float, d: int, points: np.ndarray) -> np.ndarray:
+            """The points whose state heading ``d`` in free layer ``u`` may have commands."""
+            return points if u not in start_only else (start_point if d == start_d else no_point)
+
         for d in (0, 2, 4, 6):
             for op in pivots:
                 d_end = (d + op.eighths) % 8
-                sources = [(g.layers[(0, u)], u) for u in free_speeds]
+                sources = [(g.layers[(0, u)], u, sources_at(u, d, centre_p)) for u in free_speeds]
                 if (1, 0.0) in g.layers:
-                    sources.append((g.layers[(1, 0.0)], 0.0))
-                for src_layer, u in sources:
+                    sources.append((g.layers[(1, 0.0)], 0.0, centre_p))
+                for src_layer, u, points in sources:
                     w = _turn_weight(model, (op,), u, False)
-                    g.add(src_layer * nodes + f2c[centre_p * 8 + d], rest * nodes + f2c[centre_p * 8 + d_end], w)
+                    g.add(src_layer * nodes + f2c[points * 8 + d], rest * nodes + f2c[points * 8 + d_end], w)
         for d in range(8):
             if d % 2 == 1 and not has_diag:
                 continue
-            points = centre_p if d % 2 == 0 else wall_p
             for u in free_speeds:
                 if u > 0:
                     w = _turn_weight(model, (Op.STOP,), u, d % 2 == 1)
-                    here = f2c[points * 8 + d]
+                    here = f2c[sources_at(u, d, centre_p if d % 2 == 0 else wall_p) * 8 + d]
                     g.add(g.layers[(0, u)] * nodes + here, rest * nodes + here, w)
 
-    # ---- straights: all headings of a kind at once
-    along_runs, diagonal_runs = _straight_runs(maze, grid)
-    straight_ops: list[Op] = [Op.FORWARD] + ([Op.DIAGONAL] if Op.DIAGONAL in ops else [])
-    for op in straight_ops:
-        diag = op == Op.DIAGONAL
-        points = wall_p if diag else centre_p
-        headings = np.array((1, 3, 5, 7) if diag else (0, 2, 4, 6), np.int64)
-        counts = (diagonal_runs if diag else along_runs)[:, points].ravel()
-        have = np.flatnonzero(counts)
-        if not len(have):
-            continue
+    # ---- straights: every run length from every start, all headings of a kind at once,
+    # but only between two other commands (or from the start, or to a goal). That loses
+    # nothing: programs never put two straights in a row (in the collapsed graph, where
+    # they could, the merged straight is never slower), so a straight is useful only from
+    # a state some other command enters and to a state some other command leaves.
+    entered = np.zeros(nodes * len(g.layers), bool)
+    leaves = np.zeros(nodes * len(g.layers), bool)
+    for src, dst in zip(g.src, g.dst):
+        leaves[src] = True
+        entered[dst] = True
+    entered[g.layers[g.start_layer] * nodes + start_node] = True
+    for states in g.terminal:
+        leaves[states] = True
+    free_ids = np.array([g.layers[(0, u)] for u in free_speeds], np.int64)
+    entered_any = entered.reshape(len(g.layers), nodes)[free_ids].any(axis=0)  # per node
+    along_runs, diagonal_runs = _straight_runs(grid)
+    counts = np.concatenate([along_runs.ravel(), diagonal_runs.ravel()] if Op.DIAGONAL in ops
+                            else [along_runs.ravel()])
+    first, first_node, step, base = _straight_starts(gx, gy, has_diag)
+    have = np.flatnonzero(counts)
+    have = have[entered_any[first_node[have]]]  # runs no other command (or the start) leads to: none
+    if len(have):
         counts = counts[have]
-        heading = headings[have // len(points)]
-        starts = points[have % len(points)]
-        total = int(counts.sum())
-        rep = np.repeat(np.arange(len(have)), counts)
-        k = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts) + 1
-        dirs = np.array(DIRS, np.int64)
-        step = (dirs[:, 0] * gy + dirs[:, 1]) * (1 if diag else 2)
-        d_rep = heading[rep]
-        start_rep = starts[rep]
-        src_nodes = f2c[start_rep * 8 + d_rep]
-        dst_nodes = f2c[(start_rep + k * step[d_rep]) * 8 + d_rep]
-        if collapsed:
-            v = model.start_speed
-            times, _ = _straight_table(model, op, v, v)
-            layer = g.layers[(0, v)] * nodes
-            g.add(layer + src_nodes, layer + dst_nodes, times[k])
-            continue
-        for u in free_speeds:
-            for w_exit in after_speeds:
-                times, _ = _straight_table(model, op, u, w_exit)
-                weights = times[k]
-                fine = np.isfinite(weights)
-                if fine.any():
-                    g.add(g.layers[(0, u)] * nodes + src_nodes[fine],
-                          g.layers[(1, w_exit)] * nodes + dst_nodes[fine], weights[fine])
+        # k = 1..count within each run, by one cumulative sum that restarts at each run
+        k = np.ones(int(counts.sum()), np.int64)
+        k[np.cumsum(counts[:-1])] = 1 - counts[:-1]
+        k = np.cumsum(k)
+        src_nodes = np.repeat(first_node[have], counts)
+        dst_nodes = f2c[np.repeat(first[have], counts) + k * np.repeat(step[have], counts)]
+        slot = np.repeat(base[have], counts) + k  # into _straight_times (FORWARD, then DIAGONAL)
+        if collapsed:  # one layer, layer 0
+            keep = np.flatnonzero(leaves[dst_nodes])
+            times = _straight_times(model, model.start_speed, model.start_speed)
+            g.add(src_nodes[keep], dst_nodes[keep], times[slot[keep]])
+        else:
+            for u in free_speeds:
+                src_layer = g.layers[(0, u)] * nodes + src_nodes
+                for w_exit in after_speeds:
+                    weights = _straight_times(model, u, w_exit)[slot]
+                    dst_layer = g.layers[(1, w_exit)] * nodes + dst_nodes
+                    keep = np.flatnonzero(np.isfinite(weights) & entered[src_layer] & leaves[dst_layer])
+                    g.add(src_layer[keep], dst_layer[keep], weights[keep])
     return g

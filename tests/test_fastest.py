@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -425,3 +426,17 @@ def test_compare_cli(tmp_path, capsys):
     assert main(["compare", str(HEADLINE), "--timing", "classic", "--profile", "smooth"]) == 0
     text = capsys.readouterr().out
     assert "headline.txt" in text and "median" in text
+
+
+@pytest.mark.parametrize("profile", sorted(PROFILES))
+def test_gaps_in_the_outer_boundary_are_never_a_way_out(profile):
+    """A maze whose outer boundary is all open: every planned command stays on the maze
+    (``trace`` rejects a walk off the lattice) and the plan times as planned."""
+    model = load_timing("kerikun-halfsize")
+    h = np.zeros((4, 3), np.uint8)
+    v = np.zeros((3, 4), np.uint8)
+    h[1, 1] = v[1, 1] = WallState.WALL
+    maze = Maze.from_arrays(h, v, start=(0, 0), goals=[(2, 2)], start_heading=Heading.NORTH)
+    plan = plan_fastest(maze, model, profile)
+    trace(plan.program, maze)
+    assert time_program(plan.program, model).time_s == pytest.approx(plan.time_s)
