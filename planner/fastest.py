@@ -26,7 +26,9 @@ A straight's exit speed is the entry speed of the command after it, which the st
 carries; programs never put two straights in a row, and STOP only where the mouse moves.
 Where every turn of the profile runs at the run's start and end speed and there are no
 pivots (kerikun11's model), the speed layers collapse into one: stopping can only lose
-time there, and a straight split in two is never faster than the whole one.
+time there, and a straight split in two is never faster than the whole one. As some
+fastest program never runs two straights in a row, straights are only added from states
+another command (or the start) enters to states another command leaves (or goals).
 The graph is built with numpy and searched with scipy's C Dijkstra; ``tests/test_fastest``
 proves it exact against a brute force over programs on small mazes.
 """
@@ -355,33 +357,35 @@ def _straight_times(model: TimingModel, entry: float, exit_: float) -> np.ndarra
     return times
 
 
-def _first_run(open_: np.ndarray) -> np.ndarray:
-    """For each i along axis 1, how many consecutive True start at i (i, i+1, ...)."""
-    n = open_.shape[1]
-    idx = np.arange(n, dtype=np.int16)
-    nxt = np.minimum.accumulate(np.where(open_, np.int16(n), idx)[:, ::-1], axis=1)[:, ::-1]
-    return nxt - idx[None, :]
+@lru_cache(maxsize=4096)
+def _straight_command(model: TimingModel, op: Op, entry: float, exit_: float, k: int
+                      ) -> tuple[Command, float]:
+    """The straight of ``k`` counts as the graph weighs it: its command (cruise speed
+    asked) and time, from :func:`_straight_table`."""
+    times, speeds = _straight_table(model, op, entry, exit_)
+    return Command(op, k, speeds[k]), float(times[k])
 
 
 @lru_cache(maxsize=16)
 def _run_lines(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The lattice read as lines for :func:`_straight_runs`, maze-independent so cached.
 
-    ``lines``: one row per line of lattice points in walking order, for all eight headings
+    ``lines``: every line of lattice points in walking order, for all eight headings
     (columns and rows through the cell centres; the wall-midpoint diagonals), as flat
-    indices padded at the end with ``gx * gy`` (read as closed). ``along[d // 2, i]``: where
-    in ``lines.ravel()`` the point ahead of cell centre i (in lattice order) is for heading
-    d = N, E, S, W; ``diagonal[(d - 1) // 2, i]`` the same for wall midpoint i (vertical
-    ones then horizontal ones, in lattice order) and d = NE, SE, SW, NW."""
+    indices laid end to end, each followed by ``gx * gy`` (read as closed). ``along[d // 2,
+    i]``: where in ``lines`` the point ahead of cell centre i (in lattice order) is for
+    heading d = N, E, S, W; ``diagonal[(d - 1) // 2, i]`` the same for wall midpoint i
+    (vertical ones then horizontal ones, in lattice order) and d = NE, SE, SW, NW."""
     centre, vwall, hwall, _ = _lattice_classes(gx, gy)
     walls = np.concatenate([vwall, hwall])
-    rows: list[list[int]] = []
-    ahead: dict[tuple[int, int], int] = {}  # (heading, flat point) -> row, position ahead
+    lines: list[int] = []
+    ahead: dict[tuple[int, int], int] = {}  # (heading, flat point) -> position ahead in lines
 
     def add(points: list[tuple[int, int]], d: int) -> None:
         for i, (x, y) in enumerate(points):
-            ahead[(d, x * gy + y)] = len(rows), i + 1
-        rows.append([x * gy + y for x, y in points])
+            ahead[(d, x * gy + y)] = len(lines) + i + 1
+        lines.extend(x * gy + y for x, y in points)
+        lines.append(gx * gy)
 
     for x in range(1, gx, 2):
         column = [(x, y) for y in range(gy)]
@@ -400,36 +404,31 @@ def _run_lines(gx: int, gy: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         line = [(x, k - x) for x in range(gx) if 0 <= k - x < gy]
         add(line, 3)
         add(line[::-1], 7)
-    width = max(len(r) for r in rows) + 1  # at least one closed pad after every line
-    lines = np.full((len(rows), width), gx * gy, np.int64)
-    for r, row in enumerate(rows):
-        lines[r, :len(row)] = row
 
     def picks(headings: tuple[int, ...], points: np.ndarray) -> np.ndarray:
-        out = np.empty((4, len(points)), np.int64)
-        for slot, d in enumerate(headings):
-            for i, p in enumerate(points.tolist()):
-                r, pos = ahead[(d, p)]
-                out[slot, i] = r * width + pos
-        return out
+        return np.array([[ahead[(d, p)] for p in points.tolist()] for d in headings], np.int64)
 
-    along, diagonal = picks((0, 2, 4, 6), centre), picks((1, 3, 5, 7), walls)
-    for array in (lines, along, diagonal):
+    result = (np.array(lines, np.int64), picks((0, 2, 4, 6), centre), picks((1, 3, 5, 7), walls))
+    for array in result:
         array.setflags(write=False)
-    return lines, along, diagonal
+    return result
 
 
 def _straight_runs(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """How far straights can run. ``along[d // 2, i]``: cells ahead of cell centre i (in
     lattice order) for heading d = N, E, S, W; ``diagonal[(d - 1) // 2, i]``: open wall
     midpoints ahead of wall midpoint i (vertical ones then horizontal ones) for d = NE,
-    SE, SW, NW. One run count over every line of the lattice at once."""
+    SE, SW, NW. One pass over every line of the lattice at once: the run from a position
+    is the distance to the next closed point, found by a reversed minimum scan."""
     gx, gy = grid.shape
     lines, along, diagonal = _run_lines(gx, gy)
-    runs = _first_run(np.append(grid.ravel(), False)[lines]).ravel()
+    n = len(lines)
+    position = np.arange(n, dtype=np.int32)
+    open_ = np.append(grid.ravel(), False)[lines]
+    next_closed = np.minimum.accumulate(np.where(open_, np.int32(n), position)[::-1])[::-1]
     # along a column or row the points ahead alternate wall, centre (always open): a cell
     # is reachable for every two open points
-    return runs[along] // 2, runs[diagonal]
+    return (next_closed[along] - along) // 2, next_closed[diagonal] - diagonal
 
 
 class _Graph:
@@ -472,23 +471,24 @@ class _Graph:
         src = np.concatenate(self.src) if self.src else np.zeros(0, np.int64)
         dst = np.concatenate(self.dst) if self.dst else np.zeros(0, np.int64)
         weight = np.concatenate(self.weight) if self.weight else np.zeros(0)
+        terminal = np.concatenate(self.terminal)
         coo = coo_matrix((weight, (src, dst)), shape=(n, n))
         coo.has_canonical_format = True  # no duplicate edges by construction: skip summing them
         dist, pred, _ = dijkstra(coo.tocsr(), directed=True, indices=start,
                                  return_predecessors=True, min_only=True)
-        terminal = np.concatenate(self.terminal)
         best = int(terminal[np.argmin(dist[terminal])]) if len(terminal) else -1
         if best < 0 or not np.isfinite(dist[best]):
             raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
                                f"with the {self.profile.name} profile")
+        back = memoryview(pred)  # plain ints per step, no numpy scalars
         path = [best]
         while path[-1] != start:
-            path.append(int(pred[path[-1]]))
+            path.append(back[path[-1]])
         path.reverse()
         steps = np.diff(dist[path]) if len(path) > 1 else np.zeros(0)
-        breakdown = self.commands(path, steps.tolist())
+        breakdown, straights_in_a_row = self.commands(path, steps.tolist())
         program = tuple(command for command, _ in breakdown)
-        merged = merge_straights(program) if self.collapsed else program
+        merged = merge_straights(program) if straights_in_a_row else program
         if merged != program or (program and program[-1].op.is_straight is False
                                  and model.exit_speed(program[-1], 0.0, 0.0) > model.end_speed):
             timing = time_program(merged, model)  # rare: re-time what changed
@@ -512,16 +512,33 @@ class _Graph:
         x, y = divmod(p, self.gy)
         return (x, y, d), self.layer_keys[layer]
 
-    def commands(self, states: Sequence[int], steps: Sequence[float]) -> list[tuple[Command, float]]:
-        """Recover the command of each step of the state path (by pose and weight)."""
+    def commands(self, states: Sequence[int], steps: Sequence[float]
+                 ) -> tuple[list[tuple[Command, float]], bool]:
+        """Recover the command of each step of the state path (by pose and weight), and
+        whether two straights follow each other (only possible in the collapsed graph, on
+        a tie; :meth:`solve` merges them)."""
         self.layer_keys = {v: k for k, v in self.layers.items()}
         layer, node = np.divmod(np.asarray(states, np.int64), self.nodes)
         point, heading = np.divmod(self.compact_to_full[node], 8)
         xs, ys = np.divmod(point, self.gy)
         keys = [self.layer_keys[i] for i in layer.tolist()]
-        poses = list(zip(zip(xs.tolist(), ys.tolist(), heading.tolist()), keys))
-        return [self.edge_command(pa, la, pb, lb, step)
-                for (pa, la), (pb, lb), step in zip(poses, poses[1:], steps)]
+        poses = list(zip(xs.tolist(), ys.tolist(), heading.tolist()))
+        model = self.model
+        out: list[tuple[Command, float]] = []
+        in_a_row = was_straight = False
+        for i, step in enumerate(steps):
+            pa, pb = poses[i], poses[i + 1]
+            if pa[2] == pb[2] and (pa[0] != pb[0] or pa[1] != pb[1]):  # a straight
+                diag = pa[2] & 1
+                k = max(abs(pb[0] - pa[0]), abs(pb[1] - pa[1])) // (1 if diag else 2)
+                out.append(_straight_command(model, Op.DIAGONAL if diag else Op.FORWARD,
+                                             keys[i][1], keys[i + 1][1], k))
+                in_a_row = in_a_row or was_straight
+                was_straight = True
+            else:
+                out.append(self.edge_command(pa, keys[i], pb, keys[i + 1], step))
+                was_straight = False
+        return out, in_a_row
 
     def edge_command(self, pa: Pose, la: tuple[int, float], pb: Pose, lb: tuple[int, float],
                      step: float) -> tuple[Command, float]:
@@ -532,8 +549,7 @@ class _Graph:
         if pa[2] == pb[2] and (pa[0], pa[1]) != (pb[0], pb[1]):
             op = Op.DIAGONAL if diag else Op.FORWARD
             k = max(abs(pb[0] - pa[0]), abs(pb[1] - pa[1])) // (1 if diag else 2)
-            times, speeds = _straight_table(model, op, u, lb[1])
-            return Command(op, k, speeds[k]), float(times[k])
+            return _straight_command(model, op, u, lb[1], k)
         cls = "centre" if pa[0] % 2 == 1 and pa[1] % 2 == 1 else ("vwall" if pa[0] % 2 == 0 else "hwall")
         best: tuple[float, Command] | None = None
         for t, command in _turn_choices(model, self.profile.ops, cls, pa[2],
@@ -630,16 +646,14 @@ class _TurnCandidates(NamedTuple):
     a wall-midpoint class, and each turn's end point (a cell centre on the lattice is
     always open, the padding never is: so no turn leaves the lattice through a gap in the
     boundary); ``need[c, w]``: 1 where walk w needs it. Candidate i (point-major,
-    walk-minor) is walk ``walk[i]`` from compact node ``src[i]`` to compact node ``dst[i]``;
-    it is open in a maze when ``closed @ need`` is 0 for it."""
+    walk-minor) is walk ``edges[0, i]`` from compact node ``edges[1, i]`` to compact node
+    ``edges[2, i]``; it is open in a maze when ``closed @ need`` is 0 for it."""
 
     cls: str
     walk_ops: tuple[Op, ...]
     index: np.ndarray
     need: np.ndarray
-    walk: np.ndarray
-    src: np.ndarray
-    dst: np.ndarray
+    edges: np.ndarray
 
 
 @lru_cache(maxsize=32)
@@ -676,10 +690,30 @@ def _turn_candidates(ops: frozenset[Op], gx: int, gy: int) -> tuple[_TurnCandida
         inside = (ex >= 0) & (ex < gx) & (ey >= 0) & (ey < gy)
         src = full_to_compact[p0 * 8 + d_start[walk]]
         dst = np.where(inside, full_to_compact[np.where(inside, ex * gy + ey, 0) * 8 + d_end[walk]], 0)
-        for array in (index, need, walk, src, dst):
+        edges = np.stack([walk, src, dst]).astype(np.int32)
+        for array in (index, need, edges):
             array.setflags(write=False)
-        result.append(_TurnCandidates(cls, walk_ops, index, need, walk, src, dst))
+        result.append(_TurnCandidates(cls, walk_ops, index, need, edges))
     return tuple(result)
+
+
+@lru_cache(maxsize=16)
+def _pivot_moves(gx: int, gy: int, diagonal: bool, pivots: tuple[Op, ...]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pivot from every cell-centre state (they need no open wall): compact source
+    and destination nodes within a layer, and the index of the op in ``pivots``."""
+    full_to_compact, _ = _compact_index(gx, gy, diagonal)
+    centre, *_ = _lattice_classes(gx, gy)
+    src, dst, index = [], [], []
+    for i, op in enumerate(pivots):
+        for d in (0, 2, 4, 6):
+            src.append(full_to_compact[centre * 8 + d])
+            dst.append(full_to_compact[centre * 8 + (d + op.eighths) % 8])
+            index.append(np.full(len(centre), i))
+    result = (np.concatenate(src), np.concatenate(dst), np.concatenate(index))
+    for array in result:
+        array.setflags(write=False)
+    return result
 
 
 @lru_cache(maxsize=16)
@@ -762,6 +796,11 @@ def _turn_weight(model: TimingModel, ops: tuple[Op, ...], u: float, diag: bool) 
 
 
 def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
+    """The state graph: turn, pivot and STOP edges first, then the straights between them.
+    Everything that does not depend on the walls (candidate turns, lattice lines, where
+    straights start) comes from caches keyed by profile and lattice size; per maze there
+    are only whole-array gathers, one small matrix product per turn class and one run
+    scan."""
     g = _Graph(maze, model, profile)
     gx, gy = g.gx, g.gy
     grid = lattice_open(maze)
@@ -769,12 +808,9 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
     pad = np.zeros((gx + 2 * _PAD, py_), bool)
     pad[_PAD:-_PAD, _PAD:-_PAD] = grid
     pad_flat = pad.ravel()
-    grid_flat = grid.ravel()
-    centre_all, vwall_all, hwall_all, q_all = _lattice_classes(gx, gy)
-    classes = {"centre": centre_all, "vwall": vwall_all[grid_flat[vwall_all]],
-               "hwall": hwall_all[grid_flat[hwall_all]]}
-    wall_p = np.concatenate([classes["vwall"], classes["hwall"]])
-    centre_p = centre_all
+    centre_p, vwall_all, hwall_all, _ = _lattice_classes(gx, gy)
+    walls_all = np.concatenate([vwall_all, hwall_all])
+    wall_p = walls_all[grid.ravel()[walls_all]]  # the open wall midpoints
 
     ops = profile.ops
     turn_ops = list(_smooth_turns(profile))
@@ -820,12 +856,12 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
     # ---- smooth turns: every open candidate of a start class at once
     if turn_ops:
         free_layers = [(g.layers[(0, u)], u) for u in free_speeds]
+        closed = (~pad_flat).astype(np.float32)  # 1.0 at a closed lattice point
         for cand in _turn_candidates(ops, gx, gy):
-            closed = (~pad_flat[cand.index]).astype(np.float32)
-            idx = np.flatnonzero(closed @ cand.need == 0)  # no needed point closed
+            idx = np.flatnonzero(closed[cand.index] @ cand.need == 0)  # no needed point closed
             if not len(idx):
                 continue
-            walk, src_nodes, dst_nodes = cand.walk[idx], cand.src[idx], cand.dst[idx]
+            walk, src_nodes, dst_nodes = np.take(cand.edges, idx, axis=1)
             walk_ops = cand.walk_ops
             diag = cand.cls != "centre"
             if collapsed:  # one layer, layer 0
@@ -843,12 +879,11 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
                     g.add(src_layer * nodes + src_nodes[at], dst_layer[at], weights[at])
                 else:
                     g.add(src_layer * nodes + src_nodes, dst_layer, weights)
-            if not collapsed:
-                after = np.array([g.layers.get((1, v), -1) for v in v_out], np.int64)[walk]
-                keep = after >= 0
-                weights = np.array([_turn_weight(model, (op,), v, diag)
-                                    for op, v in zip(walk_ops, v_out)])[walk]
-                g.add(after[keep] * nodes + src_nodes[keep], dst_layer[keep], weights[keep])
+            after = np.array([g.layers.get((1, v), -1) for v in v_out], np.int64)[walk]
+            keep = after >= 0
+            weights = np.array([_turn_weight(model, (op,), v, diag)
+                                for op, v in zip(walk_ops, v_out)])[walk]
+            g.add(after[keep] * nodes + src_nodes[keep], dst_layer[keep], weights[keep])
 
     # ---- pivots and STOP (at cell centres; STOP also on diagonals)
     if not collapsed:
@@ -860,15 +895,15 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
             """The points whose state heading ``d`` in free layer ``u`` may have commands."""
             return points if u not in start_only else (start_point if d == start_d else no_point)
 
-        for d in (0, 2, 4, 6):
-            for op in pivots:
-                d_end = (d + op.eighths) % 8
-                sources = [(g.layers[(0, u)], u, sources_at(u, d, centre_p)) for u in free_speeds]
-                if (1, 0.0) in g.layers:
-                    sources.append((g.layers[(1, 0.0)], 0.0, centre_p))
-                for src_layer, u, points in sources:
-                    w = _turn_weight(model, (op,), u, False)
-                    g.add(src_layer * nodes + f2c[points * 8 + d], rest * nodes + f2c[points * 8 + d_end], w)
+        if pivots:
+            pivot_src, pivot_dst, pivot_op = _pivot_moves(gx, gy, has_diag, tuple(pivots))
+            sources = [(g.layers[(0, u)], u) for u in free_speeds]
+            if (1, 0.0) in g.layers:
+                sources.append((g.layers[(1, 0.0)], 0.0))
+            for src_layer, u in sources:
+                times = np.array([_turn_weight(model, (op,), u, False) for op in pivots])
+                at = np.flatnonzero(pivot_src == start_node) if u in start_only else slice(None)
+                g.add(src_layer * nodes + pivot_src[at], rest * nodes + pivot_dst[at], times[pivot_op[at]])
         for d in range(8):
             if d % 2 == 1 and not has_diag:
                 continue
@@ -895,7 +930,7 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
     entered_any = entered.reshape(len(g.layers), nodes)[free_ids].any(axis=0)  # per node
     along_runs, diagonal_runs = _straight_runs(grid)
     counts = np.concatenate([along_runs.ravel(), diagonal_runs.ravel()] if Op.DIAGONAL in ops
-                            else [along_runs.ravel()])
+                            else [along_runs.ravel()])  # (the diagonal starts come last)
     first, first_node, step, base = _straight_starts(gx, gy, has_diag)
     have = np.flatnonzero(counts)
     have = have[entered_any[first_node[have]]]  # runs no other command (or the start) leads to: none
@@ -915,9 +950,11 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
         else:
             for u in free_speeds:
                 src_layer = g.layers[(0, u)] * nodes + src_nodes
+                here = np.flatnonzero(entered[src_layer])  # few in a start-only layer
+                src_u, dst_u, slot_u = src_layer[here], dst_nodes[here], slot[here]
                 for w_exit in after_speeds:
-                    weights = _straight_times(model, u, w_exit)[slot]
-                    dst_layer = g.layers[(1, w_exit)] * nodes + dst_nodes
-                    keep = np.flatnonzero(np.isfinite(weights) & entered[src_layer] & leaves[dst_layer])
-                    g.add(src_layer[keep], dst_layer[keep], weights[keep])
+                    weights = _straight_times(model, u, w_exit)[slot_u]
+                    dst_layer = g.layers[(1, w_exit)] * nodes + dst_u
+                    keep = np.flatnonzero(np.isfinite(weights) & leaves[dst_layer])
+                    g.add(src_u[keep], dst_layer[keep], weights[keep])
     return g
