@@ -641,7 +641,7 @@ def _turn_templates(ops: frozenset[Op], gy: int, py_: int) -> tuple:
 class _TurnCandidates(NamedTuple):
     """Every turn of one start class from every lattice point of that class, maze or not.
 
-    ``index[p, c]``: the padded lattice index of the c-th lattice point that some turn from
+    ``probes[p, c]``: the padded lattice index of the c-th lattice point that some turn from
     point p must find open: the wall midpoints the turns cross, the start point itself for
     a wall-midpoint class, and each turn's end point (a cell centre on the lattice is
     always open, the padding never is: so no turn leaves the lattice through a gap in the
@@ -651,7 +651,7 @@ class _TurnCandidates(NamedTuple):
 
     cls: str
     walk_ops: tuple[Op, ...]
-    index: np.ndarray
+    probes: np.ndarray
     need: np.ndarray
     edges: np.ndarray
 
@@ -858,7 +858,7 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
         free_layers = [(g.layers[(0, u)], u) for u in free_speeds]
         closed = (~pad_flat).astype(np.float32)  # 1.0 at a closed lattice point
         for cand in _turn_candidates(ops, gx, gy):
-            idx = np.flatnonzero(closed[cand.index] @ cand.need == 0)  # no needed point closed
+            idx = np.flatnonzero(closed[cand.probes] @ cand.need == 0)  # no needed point closed
             if not len(idx):
                 continue
             walk, src_nodes, dst_nodes = np.take(cand.edges, idx, axis=1)
@@ -927,7 +927,7 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
     for states in g.terminal:
         leaves[states] = True
     free_ids = np.array([g.layers[(0, u)] for u in free_speeds], np.int64)
-    entered_any = entered.reshape(len(g.layers), nodes)[free_ids].any(axis=0)  # per node
+    entered_any = np.any(entered.reshape(len(g.layers), nodes)[free_ids], axis=0)  # per node
     along_runs, diagonal_runs = _straight_runs(grid)
     counts = np.concatenate([along_runs.ravel(), diagonal_runs.ravel()] if Op.DIAGONAL in ops
                             else [along_runs.ravel()])  # (the diagonal starts come last)
@@ -949,9 +949,9 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
             g.add(src_nodes[keep], dst_nodes[keep], times[slot[keep]])
         else:
             for u in free_speeds:
-                src_layer = g.layers[(0, u)] * nodes + src_nodes
-                here = np.flatnonzero(entered[src_layer])  # few in a start-only layer
-                src_u, dst_u, slot_u = src_layer[here], dst_nodes[here], slot[here]
+                src_states = g.layers[(0, u)] * nodes + src_nodes
+                here = np.flatnonzero(entered[src_states])  # few in a start-only layer
+                src_u, dst_u, slot_u = src_states[here], dst_nodes[here], slot[here]
                 for w_exit in after_speeds:
                     weights = _straight_times(model, u, w_exit)[slot_u]
                     dst_layer = g.layers[(1, w_exit)] * nodes + dst_u
