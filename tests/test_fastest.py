@@ -136,6 +136,19 @@ def _lattice_open(maze: Maze, x: int, y: int) -> bool:
     return False
 
 
+def _walk(maze: Maze, pose, command):
+    """The pose after ``command``, walked independently of the planner; None if blocked."""
+    walked = command_steps(command, pose)
+    if walked is None:
+        return None
+    x, y = pose[0], pose[1]
+    for dx, dy in walked[0]:
+        x, y = x + dx, y + dy
+        if not _lattice_open(maze, x, y):
+            return None
+    return (x, y, walked[1])
+
+
 def brute_force(maze: Maze, model, profile_name: str, bound: float) -> float:
     """The least time of any program (no two straights in a row, STOP only when moving)
     from the start to a goal centre, searched exhaustively below ``bound``."""
@@ -146,17 +159,6 @@ def brute_force(maze: Maze, model, profile_name: str, bound: float) -> float:
     goals = {(2 * x + 1, 2 * y + 1) for x, y in maze.goals}
     best = [math.inf]
     eps = 1e-9
-
-    def walk(pose, command):
-        walked = command_steps(command, pose)
-        if walked is None:
-            return None
-        x, y = pose[0], pose[1]
-        for dx, dy in walked[0]:
-            x, y = x + dx, y + dy
-            if not _lattice_open(maze, x, y):
-                return None
-        return (x, y, walked[1])
 
     def finish(time, program):
         if time < best[0]:
@@ -195,7 +197,7 @@ def brute_force(maze: Maze, model, profile_name: str, bound: float) -> float:
                         top = model.straight(op).top_speed
                         ask = None if v is None or min(v, top) == top else v
                         cmd = Command(op, k, ask)
-                        end = walk(pose, cmd)
+                        end = _walk(maze, pose, cmd)
                         if end is None:
                             break
                         key = ("p", end, cmd, here, diag)
@@ -207,7 +209,7 @@ def brute_force(maze: Maze, model, profile_name: str, bound: float) -> float:
             if op == Op.STOP and here == 0:
                 continue
             cmd = Command(op)
-            end = walk(pose, cmd)
+            end = _walk(maze, pose, cmd)
             if end is None:
                 continue
             t = try_duration(cmd, MotionContext(here, 0.0, None, diag), model)
@@ -236,17 +238,6 @@ def goal_reachable(maze: Maze, model, profile_name: str) -> bool:
     seen = {start}
     frontier = [start]
 
-    def walk(pose, command):
-        walked = command_steps(command, pose)
-        if walked is None:
-            return None
-        x, y = pose[0], pose[1]
-        for dx, dy in walked[0]:
-            x, y = x + dx, y + dy
-            if not _lattice_open(maze, x, y):
-                return None
-        return (x, y, walked[1])
-
     while frontier:
         pose, speed, pending = frontier.pop()
         diag = pose[2] % 2 == 1
@@ -268,7 +259,7 @@ def goal_reachable(maze: Maze, model, profile_name: str) -> bool:
             if op.is_straight:
                 for k in range(1, kmax + 1):
                     cmd = Command(op, k)
-                    end = walk(pose, cmd)
+                    end = _walk(maze, pose, cmd)
                     if end is None:
                         break
                     state = (end, None, (cmd, here, diag))
@@ -279,7 +270,7 @@ def goal_reachable(maze: Maze, model, profile_name: str) -> bool:
             if op == Op.STOP and here == 0:
                 continue
             cmd = Command(op)
-            end = walk(pose, cmd)
+            end = _walk(maze, pose, cmd)
             if end is None:
                 continue
             state = (end, model.exit_speed(cmd, here, 0.0), None)
