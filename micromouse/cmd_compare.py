@@ -13,6 +13,7 @@ import os
 import sys
 
 from micromouse.cli import EXIT_OK, EXIT_USER_ERROR
+from micromouse.cmd_plan import PROFILES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("mazes", metavar="MAZE", nargs="+", help="maze files")
     parser.add_argument("--timing", metavar="PRESET|FILE", default="stuart",
                         help="timing model: stuart, kerikun-halfsize, classic or a TOML file (default stuart)")
-    parser.add_argument("--profile", choices=("pivot", "smooth", "diagonal"), default="pivot",
+    parser.add_argument("--profile", choices=PROFILES, default="pivot",
                         help="command set (default pivot)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from micromouse.cmd_plan import PROFILES
+
 BUNDLED_MAZE = Path(__file__).resolve().parents[1] / "mazes" / "headline.txt"
 
 
@@ -18,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--maze", default=str(BUNDLED_MAZE), metavar="FILE",
                         help="maze file (default: the bundled headline maze)")
     parser.add_argument("--timing", default="stuart", metavar="PRESET|FILE")
-    parser.add_argument("--profile", default="pivot", choices=("pivot", "smooth", "diagonal"))
+    parser.add_argument("--profile", default="pivot", choices=PROFILES)
     parser.add_argument("--png", default="out/demo.png", metavar="FILE",
                         help="where to write the picture (default out/demo.png)")
     parser.add_argument("--json", action="store_true")

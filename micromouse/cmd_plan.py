@@ -11,11 +11,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from planner.commands import Command, format_program
+from planner.profiles import PROFILES as _PLANNER_PROFILES
 from planner.maze import Maze
 from planner.route import Route
 
 PLANNERS = ("bfs", "dijkstra", "fastest")
-PROFILES = ("pivot", "smooth", "diagonal")
+PROFILES = tuple(_PLANNER_PROFILES)  # the names; planner.profiles is import-light
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from micromouse.cmd_plan import PROFILES
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("show", help="draw a maze in the terminal or as a PNG")
@@ -13,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--compare", action="store_true",
                         help="draw the BFS and the fastest route together (PNG)")
     parser.add_argument("--timing", metavar="PRESET|FILE", help="timing model for fastest")
-    parser.add_argument("--profile", default="pivot", choices=("pivot", "smooth", "diagonal"))
+    parser.add_argument("--profile", default="pivot", choices=PROFILES)
     parser.add_argument("--png", metavar="FILE", help="write a picture instead of text")
     parser.set_defaults(func=run)
 
