@@ -21,6 +21,11 @@ The rules, in short (SPEC.md has them in full):
   (retained RAM), so after a reset the host reconnects with RESUME and resends from there.
 * Stop is unsequenced and handled at once; it flushes the stream buffer and ends the session.
   In stream mode the MCU stops the same way when the host is silent for ``host_timeout``.
+* The MCU's UART receive buffer is a ring of ``rx_capacity`` bytes. The model drains it at an
+  explicit rate against the injected clock (``McuConfig.rx_rate`` bytes/s, parsed at every
+  ``feed``/``poll``; None = the main loop keeps up, no ring); bytes beyond it are dropped and
+  counted (``rx_overflows``, ``rx_dropped``). The host counts every byte it sends until a reply
+  proves it consumed (``HostLink.rx_outstanding``), so a well-behaved host cannot overflow it.
 """
 
 from __future__ import annotations
@@ -42,6 +47,10 @@ _ERR = ERROR_CODES
 _ERR_NAME = {v: k for k, v in ERROR_CODES.items()}
 _STATE = STATES
 _MS = 1000.0
+# room kept free in the MCU's RX ring for unsequenced frames: a stop, a hello and two pings
+_FRAME_OVERHEAD = 11   # header 4, CRC 4, one COBS code byte (bodies under 254 bytes), two delimiters
+_CONTROL_RESERVE = sum(len(encode_frame(M.to_frame(m, session=255))) for m in (
+    M.Stop(255), M.Hello(VERSION, 255, 255, 255), M.Ping(0xFFFFFFFF), M.Ping(0xFFFFFFFF)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,6 +143,7 @@ class _InFlight:
     wire: bytes
     sent_at: float
     commands: int
+    first_end: int                 # host byte position after the first transmission
     retransmitted: bool = False
 
 
@@ -186,7 +196,18 @@ class HostLink:
         self._stop_sent_at = -1e18
         self._boot_count: int | None = None
         self._uploading: _Upload | None = None
-        self.stats = {"sent_frames": 0, "retransmits": 0, "timeouts": 0, "naks": 0, "bad_frames": 0}
+        # RX byte window: every byte sent counts until a reply proves the MCU consumed it (or
+        # that it was lost before the MCU's ring): see _prove and SPEC.md section 5.
+        self._tx_pos = 0                       # bytes this host has put on the wire
+        self._floor = 0                        # bytes proven consumed (or lost) by the MCU
+        self._ping_marks: dict[int, int] = {}  # ping stamp -> byte position after it
+        self._hello_marks: dict[int, int] = {}  # session -> position after its first hello
+        self._stop_marks: dict[int, int] = {}  # stop id -> position after its first stop
+        self._stamp = 0
+        self._resend = 0                       # in-flight frames from this index on await resend
+        self._probe_at = -1e18
+        self.stats = {"sent_frames": 0, "retransmits": 0, "timeouts": 0, "naks": 0, "bad_frames": 0,
+                      "probes": 0}
 
     # ---- requests -------------------------------------------------------------------------
 
@@ -235,6 +256,35 @@ class HostLink:
     def rto(self) -> float:
         return min(self._rto * self._backoff, self.config.rto_max)
 
+    @property
+    def rx_outstanding(self) -> int:
+        """Bytes sent that no reply has yet proven consumed: an upper bound on what this host
+        can have in the MCU's RX ring (and on the line towards it)."""
+        return self._tx_pos - self._floor
+
+    def _emit(self, out: bytearray, wire: bytes) -> int:
+        """Put ``wire`` on the wire after ``out``; returns the byte position after it."""
+        out += wire
+        self._tx_pos += len(wire)
+        return self._tx_pos
+
+    def _prove(self, position: int) -> None:
+        """A reply shows the MCU consumed every byte before ``position`` (its ring is FIFO)."""
+        if position > self._floor:
+            self._floor = position
+            for marks in (self._ping_marks, self._hello_marks, self._stop_marks):
+                for key in [k for k, v in marks.items() if v <= position]:
+                    del marks[key]
+
+    def _data_limit(self) -> int:
+        """Bytes sequenced frames may occupy: the advertised ring less room for control frames."""
+        rx = self.identify.rx_capacity  # type: ignore[union-attr]
+        return max(rx - _CONTROL_RESERVE, rx // 2)
+
+    def _fits(self, size: int) -> bool:
+        outstanding = self.rx_outstanding
+        return outstanding + size <= self._data_limit() or (outstanding == 0 and size <= self.identify.rx_capacity)  # type: ignore[union-attr]
+
     # ---- the machine ----------------------------------------------------------------------
 
     def feed(self, data: bytes, now: float) -> tuple[bytes, list[object]]:
@@ -266,6 +316,10 @@ class HostLink:
             self._note_executed(message.executed, events, retained_session=message.retained_session)
             return
         if isinstance(message, M.Status):
+            if message.stamp in self._ping_marks:
+                self._prove(self._ping_marks[message.stamp])
+            if message.last_stop_id in self._stop_marks:
+                self._prove(self._stop_marks[message.last_stop_id])
             if self._boot_count is not None and message.boot_count > self._boot_count:
                 self._on_boot(message.boot_count, events)
                 return
@@ -313,6 +367,7 @@ class HostLink:
         self._hello_at = -1e18
         self._hello_tries = 0
         self._inflight.clear()
+        self._resend = 0
         self._next_seq = 0
 
     def _on_identify(self, identify: object, now: float, events: list[object]) -> None:
@@ -322,6 +377,8 @@ class HostLink:
             raise VersionMismatchError(VERSION, identify.version)  # type: ignore[attr-defined]
         if identify.session != self.session:  # type: ignore[attr-defined]
             return
+        if self.session in self._hello_marks:
+            self._prove(self._hello_marks[self.session])
         executed = identify.executed  # type: ignore[attr-defined]
         if self._resume:
             if identify.retained_session not in self._my_sessions:  # type: ignore[attr-defined]
@@ -340,6 +397,7 @@ class HostLink:
     def _rewind_to_executed(self) -> None:
         """Forget everything in flight; resend commands from the executed index on."""
         self._inflight.clear()
+        self._resend = 0
         self._next_seq = 0
         self.sent_index = self.executed
         if self.queued_index > self.sent_index and not any(isinstance(i, _StreamTo) for i in self._outbox):
@@ -376,6 +434,7 @@ class HostLink:
         self.queued_index = self.sent_index = self.executed
         self._outbox = deque(i for i in self._outbox if not isinstance(i, _StreamTo))
         self._inflight.clear()
+        self._resend = 0
         events.append(Stopped(self._stop_id, self.executed, discarded))
         self.session = 0
         self.state = "idle"
@@ -406,6 +465,9 @@ class HostLink:
         for _ in range(count):
             newest = self._inflight.popleft()
         assert newest is not None
+        self._resend = max(0, self._resend - count)
+        # some copy of ``newest`` was consumed, so everything before its first copy was too
+        self._prove(newest.first_end)
         if not newest.retransmitted:
             self._sample_rtt(now - newest.sent_at)
         self._backoff = 1
@@ -427,7 +489,8 @@ class HostLink:
         if count > len(self._inflight) or count == len(self._inflight):
             return
         for _ in range(count):
-            self._inflight.popleft()
+            self._prove(self._inflight.popleft().first_end)
+        self._resend = max(0, self._resend - count)
         guard = self._srtt if self._srtt is not None else self.config.rto_min
         if self._last_nak and self._last_nak[0] == expected and now - self._last_nak[1] < guard:
             return
@@ -435,11 +498,21 @@ class HostLink:
         self._retransmit(now, out)
 
     def _retransmit(self, now: float, out: bytearray) -> None:
+        """Go back N: resend everything in flight, as far as the RX byte window allows now;
+        the rest follows (in order, before any new frame) as replies free room."""
         self._timer_at = now
-        for item in self._inflight:
-            out += item.wire
+        self._resend = 0
+        self._resend_some(now, out)
+
+    def _resend_some(self, now: float, out: bytearray) -> None:
+        while self._resend < len(self._inflight):
+            item = self._inflight[self._resend]
+            if not self._fits(len(item.wire)):
+                return
+            self._emit(out, item.wire)
             item.sent_at = now
             item.retransmitted = True
+            self._resend += 1
             self.stats["retransmits"] += 1
 
     # ---- output ---------------------------------------------------------------------------
@@ -448,14 +521,17 @@ class HostLink:
         out = bytearray()
         cfg = self.config
         if self._stop_pending and now - self._stop_sent_at >= self.rto:
-            out += encode_frame(M.to_frame(M.Stop(self._stop_id), session=self.session))
+            end = self._emit(out, encode_frame(M.to_frame(M.Stop(self._stop_id), session=self.session)))
+            self._stop_marks.setdefault(self._stop_id, end)
             self._stop_sent_at = now
         if self.state == "handshaking":
             if now - self._hello_at >= min(cfg.rto_initial * 2 ** min(self._hello_tries, 8), cfg.rto_max):
                 if cfg.handshake_attempts is not None and self._hello_tries >= cfg.handshake_attempts:
                     raise ProtocolTimeoutError(f"no identify after {self._hello_tries} hellos")
                 flags = RESUME if self._resume else 0
-                out += encode_frame(M.to_frame(M.Hello(VERSION, CONSTANTS["protocol_major"], self.session, flags)))
+                end = self._emit(out, encode_frame(M.to_frame(
+                    M.Hello(VERSION, CONSTANTS["protocol_major"], self.session, flags))))
+                self._hello_marks.setdefault(self.session, end)
                 self._hello_at = now
                 self._hello_tries += 1
             return bytes(out)
@@ -465,24 +541,37 @@ class HostLink:
             self.stats["timeouts"] += 1
             self._backoff = min(self._backoff * 2, 64)
             self._retransmit(now, out)
-        if not self._stop_pending:
-            self._fill_window(now, out)
-        if now - self._last_ping >= cfg.heartbeat_interval:
-            out += encode_frame(M.to_frame(M.Ping(int(now * _MS) & 0xFFFFFFFF), session=self.session))
-            self._last_ping = now
+        else:
+            self._resend_some(now, out)
+        blocked = self._resend < len(self._inflight)
+        if not self._stop_pending and not blocked:
+            blocked = self._fill_window(now, out)
+        # window blocked by bytes no reply has accounted for (lost on the line, or the MCU is
+        # slow): a ping probes, its status echo proves everything before it consumed
+        probe = blocked and self.rx_outstanding > 0 and now - self._probe_at >= self.rto
+        if probe or now - self._last_ping >= cfg.heartbeat_interval:
+            self._ping(now, out)
+            if probe:
+                self._probe_at = now
+                self.stats["probes"] += 1
         return bytes(out)
 
-    def _fill_window(self, now: float, out: bytearray) -> None:
+    def _ping(self, now: float, out: bytearray) -> None:
+        self._stamp = max(int(now * _MS), self._stamp + 1) & 0xFFFFFFFF or 1
+        end = self._emit(out, encode_frame(M.to_frame(M.Ping(self._stamp), session=self.session)))
+        self._ping_marks[self._stamp] = end
+        self._last_ping = now
+
+    def _fill_window(self, now: float, out: bytearray) -> bool:
+        """Send new sequenced frames; True when the RX byte window (not credit) stopped it."""
         ident = self.identify
         assert ident is not None
-        rx_room = ident.rx_capacity  # type: ignore[attr-defined]
         while self._outbox and len(self._inflight) < self.config.window:
-            in_flight_bytes = sum(len(i.wire) for i in self._inflight)
             head = self._outbox[0]
             if isinstance(head, _StreamTo):
                 message, count = self._next_batch(head.end, ident)
                 if message is None:
-                    return
+                    return False
             elif isinstance(head, _Upload):
                 self._outbox.popleft()
                 self._uploading = head
@@ -492,8 +581,8 @@ class HostLink:
                 message, count = head, 0
             assert isinstance(message, M.Message)
             wire = encode_frame(M.to_frame(message, seq=self._next_seq, session=self.session))
-            if self._inflight and in_flight_bytes + len(wire) > rx_room:
-                return
+            if not self._fits(len(wire)):
+                return True
             if isinstance(head, _StreamTo):
                 self.sent_index += count
                 if self.sent_index >= head.end:
@@ -502,14 +591,16 @@ class HostLink:
                 self._outbox.popleft()
             if not self._inflight:
                 self._timer_at = now
-            self._inflight.append(_InFlight(self._next_seq, message, wire, now, count))
+            end = self._emit(out, wire)
+            self._inflight.append(_InFlight(self._next_seq, message, wire, now, count, end))
+            self._resend = len(self._inflight)
             self._next_seq = (self._next_seq + 1) % self.config.seq_mod
             self.stats["sent_frames"] += 1
-            out += wire
+        return False
 
     def _next_batch(self, end: int, ident: object) -> tuple[object | None, int]:
         credit = ident.stream_capacity - (self.sent_index - self.executed)  # type: ignore[attr-defined]
-        room = MAX_PAYLOAD - M.Stream.DEF.fixed_size
+        room = self._tail_room(M.Stream)
         body = bytearray()
         index = self.sent_index
         while index < end and index - self.sent_index < min(credit, self.config.stream_batch_max):
@@ -522,8 +613,13 @@ class HostLink:
             return None, 0
         return M.Stream(self.sent_index, bytes(body)), index - self.sent_index
 
+    def _tail_room(self, cls: object) -> int:
+        """Tail bytes a frame of ``cls`` may carry so that the frame fits the byte window."""
+        fixed = cls.DEF.fixed_size  # type: ignore[attr-defined]
+        return min(MAX_PAYLOAD - fixed, self._data_limit() - fixed - _FRAME_OVERHEAD)
+
     def _expand_upload(self, upload: _Upload) -> None:
-        program, size = upload.program, self.config.chunk_size
+        program, size = upload.program, max(1, min(self.config.chunk_size, self._tail_room(M.UploadChunk)))
         items: list[object] = [M.UploadBegin(len(program), crc32(program))]
         items += [M.UploadChunk(o, program[o:o + size]) for o in range(0, len(program), size)]
         items.append(M.UploadCommit(crc32(program)))
@@ -544,6 +640,11 @@ class McuConfig:
     firmware_version: int = 1
     telemetry: bool = True
     duration: Callable[[bytes], float] = field(default=lambda raw: 0.0)
+    # How fast the main loop takes bytes out of the RX ring (bytes/s of ``now``). None: as fast
+    # as they arrive (no ring is modelled). A number: ``feed`` puts bytes into a ring of
+    # ``rx_capacity`` bytes (the rest are dropped and counted as an overflow), and the MCU
+    # parses ``rx_rate * elapsed`` bytes of it at every ``feed`` and ``poll``.
+    rx_rate: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -571,6 +672,10 @@ class McuLink:
         self.program_crc = 0
         # the actuator's log (the physical world, for tests)
         self.log: list[Executed_] = []
+        # RX ring diagnostics, kept across resets for tests: overflow bursts and bytes dropped
+        self.rx_overflows = 0
+        self.rx_dropped = 0
+        self.rx_peak = 0
         self._boot(0.0, cause=0)
 
     def _boot(self, now: float, cause: int) -> None:
@@ -593,6 +698,10 @@ class McuLink:
         self.boot_time = now
         self.decoder = FrameDecoder()
         self.errors: list[int] = []
+        self.rx = bytearray()                  # the RX ring's contents, oldest first
+        self._rx_gaps: list[int] = []          # offsets in rx where overflowed bytes are missing
+        self._rx_clock = now
+        self._rx_budget = 0.0
 
     def reset(self, now: float, *, cold: bool = False) -> bytes:
         """A reset: RAM lost, retained counters kept (cold: those lost too). Returns the notice."""
@@ -633,6 +742,44 @@ class McuLink:
     # ---- input ----------------------------------------------------------------------------
 
     def feed(self, data: bytes, now: float) -> bytes:
+        """Bytes arriving from the line at ``now``; returns the MCU's answer bytes."""
+        if self.mcu.rx_rate is None:
+            return self._parse(data, now) + self.poll(now)
+        out = bytearray(self._drain(now))      # what the main loop parsed before these arrived
+        room = self.mcu.rx_capacity - len(self.rx)
+        self.rx += data[:max(0, room)]
+        self.rx_peak = max(self.rx_peak, len(self.rx))
+        lost = len(data) - max(0, room)
+        if lost > 0:
+            # the UART ISR finds the ring full: drop, count, resynchronise at the next delimiter
+            self.rx_overflows += 1
+            self.rx_dropped += lost
+            if not self._rx_gaps or self._rx_gaps[-1] != len(self.rx):
+                self._rx_gaps.append(len(self.rx))
+            out += self._error("rx_overflow", 0, lost)
+        return bytes(out + self.poll(now))
+
+    def _drain(self, now: float) -> bytes:
+        """The main loop parses what its rate allows since the last call (gaps end a frame)."""
+        assert self.mcu.rx_rate is not None
+        budget = self._rx_budget + max(0.0, now - self._rx_clock) * self.mcu.rx_rate
+        self._rx_clock = now
+        take = min(len(self.rx), int(budget))
+        self._rx_budget = budget - take if take < len(self.rx) else 0.0
+        if take == 0:
+            return b""
+        chunk = bytes(self.rx[:take])
+        del self.rx[:take]
+        pieces, at = [], 0
+        while self._rx_gaps and self._rx_gaps[0] <= take:
+            gap = self._rx_gaps.pop(0)
+            pieces += [chunk[at:gap], b"\x00"]
+            at = gap
+        pieces.append(chunk[at:])
+        self._rx_gaps = [g - take for g in self._rx_gaps]
+        return self._parse(b"".join(pieces), now)
+
+    def _parse(self, data: bytes, now: float) -> bytes:
         out = bytearray()
         for item in self.decoder.feed(data):
             if isinstance(item, FrameError):
@@ -649,7 +796,6 @@ class McuLink:
             if message.DIRECTION != "host":
                 continue
             out += self._handle(item, message, now)
-        out += self.poll(now)
         return bytes(out)
 
     def _handle(self, frame: Frame, message: object, now: float) -> bytes:
@@ -773,7 +919,7 @@ class McuLink:
     # ---- time -----------------------------------------------------------------------------
 
     def poll(self, now: float) -> bytes:
-        out = bytearray()
+        out = bytearray(self._drain(now) if self.mcu.rx_rate is not None else b"")
         if self.state == _STATE["streaming"] and now - self.last_host > self.link.host_timeout:
             self._end_session(now)
             out += self._error("host_silent", 0)

@@ -295,3 +295,49 @@ def test_host_reconnect_while_program_runs():
     assert host2.identify.program_capacity > 0
     wire.settle(limit=2, until=lambda: wire.mcu.program_pc is None)
     assert [e.index for e in wire.mcu.log if e.source == "program"] == list(range(50))
+
+
+# ---- the MCU's RX ring (a finite byte buffer the main loop drains at rx_rate) ----------------
+
+RING = McuConfig(stream_capacity=250, rx_capacity=256, rx_rate=3000.0, duration=lambda raw: 0.0)
+WIDE = LinkConfig(handshake_attempts=None)     # 12 frames in flight: the byte window binds
+
+
+def test_slow_mcu_ring_never_overflows_under_a_well_behaved_host():
+    wire = connected(RING, WIDE)
+    wire.host.stream(commands(120))
+    peak = 0
+    for _ in range(4000):
+        wire.tick(0.002)
+        wire.deliver("up", len(wire.up))     # the line hands over everything at once
+        wire.deliver("down", len(wire.down))
+        peak = max(peak, len(wire.mcu.rx))
+        assert wire.mcu.rx_overflows == 0
+        if wire.host.executed == 120:
+            break
+    assert_exactly_once(wire, 120)
+    assert wire.mcu.rx_peak <= RING.rx_capacity and peak > RING.rx_capacity // 2   # it was used
+
+
+def test_garbage_flood_overflows_the_ring_and_the_link_recovers():
+    wire = connected(RING, WIDE)
+    wire.host.stream(commands(40))
+    wire.settle(limit=1, until=lambda: len(wire.stream_log()) >= 5)
+    wire.tick()
+    wire.up.insert(0, [bytes(range(1, 256)) * 8, True])   # 2 KiB of noise, no delimiter
+    wire.deliver("up", len(wire.up))
+    assert wire.mcu.rx_overflows >= 1 and wire.mcu.rx_dropped > 0
+    assert ERROR_CODES["rx_overflow"] in wire.mcu.errors
+    errors = []
+    wire.settle(limit=1, until=lambda: errors.extend(
+        e for e in wire.events if isinstance(e, McuError) and e.name == "rx_overflow") or bool(errors))
+    assert_exactly_once(wire, 40)            # nothing lost, nothing run twice
+
+
+def test_host_with_a_bigger_window_than_the_ring_overflows_it_and_still_delivers_exactly_once():
+    import dataclasses
+    wire = connected(RING, WIDE)
+    wire.host.identify = dataclasses.replace(wire.host.identify, rx_capacity=4096)   # misconfigured
+    wire.host.stream(commands(600))
+    assert_exactly_once(wire, 600)
+    assert wire.mcu.rx_overflows > 0         # the ring really did overflow

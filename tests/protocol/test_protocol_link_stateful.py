@@ -1,7 +1,8 @@
 """Random search: a host and an MCU over a channel that flips bits, drops, duplicates, reorders
 and truncates frames, injects garbage, stalls and resets the MCU. Whatever happens, the
 commands the MCU executed are exactly the commands sent, in order, each once; and its stream
-buffer never overflows. The seq width is a parameter: 3 and 4 bits reach the wrap quickly."""
+buffer never overflows. The MCU parses its RX ring at a finite rate: unless the channel itself
+added bytes (garbage, duplicates), the host's byte window keeps the ring from overflowing. The seq width is a parameter: 3 and 4 bits reach the wrap quickly."""
 
 from hypothesis import event, settings, strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule
@@ -23,9 +24,11 @@ def make_machine(seq_bits: int):
         def __init__(self) -> None:
             super().__init__()
             config = LinkConfig(seq_bits=seq_bits, handshake_attempts=None, stream_batch_max=5)
-            mcu = McuConfig(stream_capacity=7, rx_capacity=200, duration=lambda raw: 0.003 * (1 + raw[0] % 3))
+            mcu = McuConfig(stream_capacity=7, rx_capacity=200, rx_rate=4000.0,
+                            duration=lambda raw: 0.003 * (1 + raw[0] % 3))
             self.wire = Wire(HostLink(config), McuLink(config, mcu))
             self.sent: list[bytes] = []
+            self.flooded = False      # the channel added bytes towards the MCU the host never sent
             self.wire.host.connect()
 
         @rule(batch=st.lists(st.sampled_from(MOTIONS), min_size=1, max_size=12))
@@ -51,6 +54,7 @@ def make_machine(seq_bits: int):
             q = self.wire.queue(d)
             if q:
                 q.insert(1, [q[0][0], True])
+                self.flooded |= d == "up"
 
         @rule(d=direction)
         def reorder(self, d):
@@ -76,6 +80,7 @@ def make_machine(seq_bits: int):
         @rule(d=direction, garbage=st.binary(min_size=1, max_size=300))
         def garbage(self, d, garbage):
             self.wire.queue(d).insert(0, [garbage, True])
+            self.flooded |= d == "up"
 
         @rule()
         def reset_mcu(self):
@@ -90,6 +95,18 @@ def make_machine(seq_bits: int):
             assert self.wire.host.executed <= len(log)
             assert ERROR_CODES["stream_overflow"] not in self.wire.mcu.errors
             assert len(self.wire.mcu.buffer) <= self.wire.mcu.mcu.stream_capacity
+
+        @invariant()
+        def rx_ring_within_the_hosts_byte_window(self):
+            # a well-behaved host: what can be in the ring or on the way is bytes it sent and no
+            # reply has accounted for, and that stays within the advertised rx_capacity
+            if self.flooded:
+                return
+            mcu, host = self.wire.mcu, self.wire.host
+            on_the_way = sum(len(f[0]) for f in self.wire.up)
+            assert mcu.rx_overflows == 0
+            assert len(mcu.rx) + on_the_way <= host.rx_outstanding
+            assert ERROR_CODES["rx_overflow"] not in mcu.errors
 
         def teardown(self):
             self.wire.settle(limit=120.0, until=lambda: self.wire.host.executed == len(self.sent))
