@@ -2,7 +2,8 @@
 and truncates frames, injects garbage, stalls and resets the MCU. Whatever happens, the
 commands the MCU executed are exactly the commands sent, in order, each once; and its stream
 buffer never overflows. The MCU parses its RX ring at a finite rate: unless the channel itself
-added bytes (garbage, duplicates), the host's byte window keeps the ring from overflowing. The seq width is a parameter: 3 and 4 bits reach the wrap quickly."""
+added bytes (garbage, duplicates) or reordered them (a UART cannot), the host's byte window
+keeps the ring from overflowing. The seq width is a parameter: 3 and 4 bits reach the wrap quickly."""
 
 from hypothesis import event, settings, strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule
@@ -28,7 +29,8 @@ def make_machine(seq_bits: int):
                             duration=lambda raw: 0.003 * (1 + raw[0] % 3))
             self.wire = Wire(HostLink(config), McuLink(config, mcu))
             self.sent: list[bytes] = []
-            self.flooded = False      # the channel added bytes towards the MCU the host never sent
+            # the channel added bytes towards the MCU the host never sent, or reordered them
+            self.flooded = False
             self.wire.host.connect()
 
         @rule(batch=st.lists(st.sampled_from(MOTIONS), min_size=1, max_size=12))
@@ -61,6 +63,7 @@ def make_machine(seq_bits: int):
             q = self.wire.queue(d)
             if len(q) >= 2 and not q[0][1] and not q[1][1]:   # each frame displaced at most once
                 q[0], q[1] = [q[1][0], True], [q[0][0], True]
+                self.flooded |= d == "up"    # a UART cannot reorder: the byte proof needs FIFO
 
         @rule(d=direction, bits=st.lists(st.integers(0, 10_000), min_size=1, max_size=3))
         def flip(self, d, bits):
