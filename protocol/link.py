@@ -129,6 +129,49 @@ class ProgramStored:
 
 
 @dataclass(frozen=True, slots=True)
+class RunStarted:
+    """The MCU reported the program of run request ``request`` running."""
+
+    request: int
+    program_crc: int
+
+
+@dataclass(frozen=True, slots=True)
+class RunFinished:
+    request: int
+    program_crc: int
+
+
+@dataclass(frozen=True, slots=True)
+class RunLost:
+    """Run request ``request`` will not complete and the host will not send it again: the MCU
+    reset (``stage`` "acked": accepted but not seen running; "running": stopped part way), or
+    the session changed before its ack ("unacked": it may or may not have started). Whether to
+    run again is the application's call: a mouse that rebooted mid-run never restarts by itself."""
+
+    request: int
+    program_crc: int
+    stage: str
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class RunFailed:
+    """The MCU refused run request ``request`` (``error``: no_program, busy ...)."""
+
+    request: int
+    program_crc: int
+    error: str
+
+
+@dataclass(slots=True)
+class _Run:
+    request: int
+    program_crc: int
+    started: bool = False
+
+
+@dataclass(frozen=True, slots=True)
 class McuError:
     code: int
     name: str
@@ -145,6 +188,7 @@ class _InFlight:
     commands: int
     first_end: int                 # host byte position after the first transmission
     retransmitted: bool = False
+    run: _Run | None = None        # the run request this frame carries
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,6 +250,8 @@ class HostLink:
         self._stamp = 0
         self._resend = 0                       # in-flight frames from this index on await resend
         self._probe_at = -1e18
+        self._run_requests = 0
+        self._runs: list[_Run] = []            # runs acknowledged and not yet finished or lost
         self.stats = {"sent_frames": 0, "retransmits": 0, "timeouts": 0, "naks": 0, "bad_frames": 0,
                       "probes": 0}
 
@@ -237,8 +283,12 @@ class HostLink:
         """Queue a program upload (begin, chunks, commit); ProgramStored reports success."""
         self._outbox.append(_Upload(bytes(program)))
 
-    def run(self, program_crc: int) -> None:
-        self._outbox.append(M.Run(program_crc))
+    def run(self, program_crc: int) -> int:
+        """Queue a run of the stored program; returns the request id that RunStarted,
+        RunFinished, RunFailed and RunLost name."""
+        self._run_requests += 1
+        self._outbox.append(_Run(self._run_requests, program_crc))
+        return self._run_requests
 
     def stop(self) -> int:
         """Stop now: overtakes everything queued; discards the commands not yet executed."""
@@ -325,6 +375,8 @@ class HostLink:
                 return
             if self._stop_pending and message.last_stop_id == self._stop_id:
                 self._stop_done(message.executed, events)
+            if frame.session == self.session and self.session:
+                self._runs_state(message.state, events)
             if frame.session == 0 or frame.session != self.session:
                 if frame.session == 0 and self.state == "connected":
                     self._lose_session("MCU ended the session", events)
@@ -346,6 +398,9 @@ class HostLink:
             else:
                 self._on_nak(message.expected_seq, now, out)
         elif isinstance(message, M.Telemetry):
+            if message.source == 1 and self._runs and not self._runs[0].started:
+                self._runs[0].started = True
+                events.append(RunStarted(self._runs[0].request, self._runs[0].program_crc))
             events.append(TelemetryReceived(message))
         elif isinstance(message, M.ProgramStored):
             self._uploading = None
@@ -354,11 +409,17 @@ class HostLink:
             if message.code in (_ERR["upload_crc_mismatch"], _ERR["upload_bad_offset"],
                                 _ERR["upload_too_large"], _ERR["upload_incomplete"], _ERR["upload_not_begun"]):
                 self._uploading = None
+            if message.ref_msg == M.Run.ID and self._runs and not self._runs[-1].started:
+                run = self._runs.pop()
+                events.append(RunFailed(run.request, run.program_crc, _ERR_NAME.get(message.code, "?")))
             events.append(McuError(message.code, _ERR_NAME.get(message.code, "?"), message.ref_msg, message.detail))
 
     # ---- handshake, reset and resume ------------------------------------------------------
 
-    def _begin_handshake(self, *, resume: bool) -> None:
+    def _begin_handshake(self, *, resume: bool, events: list[object] | None = None) -> None:
+        for item in self._inflight:
+            if item.run is not None:   # it may or may not have arrived: never resent blindly
+                self._lost(events, item.run, "unacked", "session changed before the run was acknowledged")
         self.state = "handshaking"
         self.session = self._next_session
         self._next_session = self._next_session % 255 + 1
@@ -387,6 +448,9 @@ class HostLink:
             if executed < self.executed or executed > self.sent_index:
                 raise ResumeError(f"the MCU says {executed} commands ran; host knows {self.executed}..{self.sent_index}")
         self.identify = identify
+        if self._boot_count is not None and identify.boot_count > self._boot_count:  # type: ignore[attr-defined]
+            events.append(McuReset(identify.boot_count))  # type: ignore[attr-defined]
+            self._runs_reset(events)            # a reset seen first as a lost session
         self._boot_count = identify.boot_count  # type: ignore[attr-defined]
         self.state = "connected"
         self._note_executed(executed, events)
@@ -414,16 +478,38 @@ class HostLink:
             return
         self._boot_count = boot_count
         events.append(McuReset(boot_count))
+        self._runs_reset(events)
         if self._stop_pending:
             self._stop_done(self.executed, events)
         if self.identify is not None:
-            self._begin_handshake(resume=True)
+            self._begin_handshake(resume=True, events=events)
+
+    def _lost(self, events: list[object] | None, run: _Run, stage: str, reason: str) -> None:
+        if events is not None:
+            events.append(RunLost(run.request, run.program_crc, stage, reason))
+
+    def _runs_reset(self, events: list[object]) -> None:
+        """A reset ends every program run: report each one the host was following."""
+        for run in self._runs:
+            self._lost(events, run, "running" if run.started else "acked", "MCU reset")
+        self._runs.clear()
+
+    def _runs_state(self, state: int, events: list[object]) -> None:
+        if not self._runs:
+            return
+        run = self._runs[0]
+        if state == _STATE["running"] and not run.started:
+            run.started = True
+            events.append(RunStarted(run.request, run.program_crc))
+        elif state != _STATE["running"] and run.started:
+            self._runs.pop(0)
+            events.append(RunFinished(run.request, run.program_crc))
 
     def _lose_session(self, reason: str, events: list[object]) -> None:
         events.append(SessionLost(reason))
         if self._stop_pending:
             return
-        self._begin_handshake(resume=True)
+        self._begin_handshake(resume=True, events=events)
 
     def _stop_done(self, executed: int, events: list[object]) -> None:
         self._stop_pending = False
@@ -433,6 +519,12 @@ class HostLink:
         self._base = self.executed
         self.queued_index = self.sent_index = self.executed
         self._outbox = deque(i for i in self._outbox if not isinstance(i, _StreamTo))
+        for item in self._inflight:
+            if item.run is not None:
+                self._lost(events, item.run, "unacked", "stopped")
+        for run in self._runs:                 # stop ends a running program too
+            self._lost(events, run, "running" if run.started else "acked", "stopped")
+        self._runs.clear()
         self._inflight.clear()
         self._resend = 0
         events.append(Stopped(self._stop_id, self.executed, discarded))
@@ -464,6 +556,8 @@ class HostLink:
         newest = None
         for _ in range(count):
             newest = self._inflight.popleft()
+            if newest.run is not None:
+                self._runs.append(newest.run)
         assert newest is not None
         self._resend = max(0, self._resend - count)
         # some copy of ``newest`` was consumed, so everything before its first copy was too
@@ -489,7 +583,10 @@ class HostLink:
         if count > len(self._inflight) or count == len(self._inflight):
             return
         for _ in range(count):
-            self._prove(self._inflight.popleft().first_end)
+            item = self._inflight.popleft()
+            self._prove(item.first_end)
+            if item.run is not None:
+                self._runs.append(item.run)
         self._resend = max(0, self._resend - count)
         guard = self._srtt if self._srtt is not None else self.config.rto_min
         if self._last_nak and self._last_nak[0] == expected and now - self._last_nak[1] < guard:
@@ -577,6 +674,8 @@ class HostLink:
                 self._uploading = head
                 self._expand_upload(head)
                 continue
+            elif isinstance(head, _Run):
+                message, count = M.Run(head.program_crc), 0
             else:
                 message, count = head, 0
             assert isinstance(message, M.Message)
@@ -592,7 +691,8 @@ class HostLink:
             if not self._inflight:
                 self._timer_at = now
             end = self._emit(out, wire)
-            self._inflight.append(_InFlight(self._next_seq, message, wire, now, count, end))
+            self._inflight.append(_InFlight(self._next_seq, message, wire, now, count, end,
+                                            run=head if isinstance(head, _Run) else None))
             self._resend = len(self._inflight)
             self._next_seq = (self._next_seq + 1) % self.config.seq_mod
             self.stats["sent_frames"] += 1

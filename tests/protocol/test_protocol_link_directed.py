@@ -9,7 +9,8 @@ from protocol.definitions import ERROR_CODES, STATES, VERSION
 from protocol.errors import ProtocolError, ResumeError, VersionMismatchError
 from protocol.frames import crc32, encode_frame
 from protocol.link import (Connected, Executed, HostLink, LinkConfig, McuConfig, McuError, McuLink,
-                           McuReset, ProgramStored, SessionLost, Stopped)
+                           McuReset, ProgramStored, RunFinished, RunLost, RunStarted, SessionLost,
+                           Stopped)
 from protocol.opcodes import Motion, encode_motion
 
 CFG = LinkConfig(seq_bits=3, handshake_attempts=None)
@@ -224,8 +225,11 @@ def test_upload_and_run_program():
     program = b"".join(raw(300))
     _upload(wire, program)
     assert wire.mcu.program == program
-    wire.host.run(crc32(program))
+    request = wire.host.run(crc32(program))
     wire.settle(limit=2, until=lambda: len([e for e in wire.mcu.log if e.source == "program"]) == 300)
+    wire.settle(limit=1, until=lambda: any(isinstance(e, RunFinished) for e in wire.events))
+    assert RunStarted(request, crc32(program)) in wire.events
+    assert RunFinished(request, crc32(program)) in wire.events
 
 
 def test_reset_during_upload_keeps_old_program_and_restarts():
@@ -341,3 +345,61 @@ def test_host_with_a_bigger_window_than_the_ring_overflows_it_and_still_delivers
     wire.host.stream(commands(600))
     assert_exactly_once(wire, 600)
     assert wire.mcu.rx_overflows > 0         # the ring really did overflow
+
+
+# ---- a run in flight when the MCU resets: reported, never restarted by the link -------------
+
+
+def _program_runs(wire):
+    return [e.index for e in wire.mcu.log if e.source == "program"]
+
+
+def _staged_run(duration=0.02, n=40):
+    wire = connected(McuConfig(duration=lambda raw: duration))
+    program = b"".join(raw(n))
+    _upload(wire, program)
+    wire.events.clear()
+    return wire, program, wire.host.run(crc32(program))
+
+
+def _after_reset_nothing_restarts(wire, request, program, stage):
+    wire.settle(limit=3, until=lambda: any(isinstance(e, RunLost) for e in wire.events))
+    lost = [e for e in wire.events if isinstance(e, RunLost)]
+    assert lost == [RunLost(request, crc32(program), stage, lost[0].reason)]
+    before = _program_runs(wire)
+    wire.settle(limit=3)                     # the rebooted mouse stays put
+    assert _program_runs(wire) == before and wire.mcu.program_pc is None
+    assert wire.host.state == "connected"
+    assert before == list(range(len(before)))   # no command ran twice
+
+
+def test_reset_after_the_runs_ack_before_it_starts_is_reported():
+    wire, program, request = _staged_run()
+    wire.tick()
+    run_frame = wire.up.pop(0)[0]
+    wire.down += [[f, False] for f in split_frames(wire.mcu._parse(run_frame, wire.now))]  # parsed,
+    wire.deliver("down", len(wire.down))     # acked, and the reset comes before the main loop runs it
+    assert not wire.host._inflight and not _program_runs(wire)
+    wire.mcu.reset(wire.now)
+    _after_reset_nothing_restarts(wire, request, program, "acked")
+    assert not _program_runs(wire)
+
+
+def test_reset_while_running_is_reported_and_not_restarted():
+    wire, program, request = _staged_run()
+    wire.settle(limit=2, until=lambda: len(_program_runs(wire)) >= 5 and
+                any(isinstance(e, RunStarted) for e in wire.events))
+    wire.mcu.reset(wire.now)
+    _after_reset_nothing_restarts(wire, request, program, "running")
+    assert 5 <= len(_program_runs(wire)) < 40
+
+
+def test_runs_ack_lost_then_reset_is_reported_not_resent():
+    wire, program, request = _staged_run()
+    wire.tick()
+    wire.deliver("up", 1)                    # the MCU starts the program ...
+    wire.down.clear()                        # ... and its ack (and telemetry) are lost
+    assert _program_runs(wire) == [0]
+    wire.mcu.reset(wire.now)
+    _after_reset_nothing_restarts(wire, request, program, "unacked")
+    assert _program_runs(wire) == [0]
