@@ -68,6 +68,8 @@ class LinkConfig:
     host_timeout: float = CONSTANTS["host_timeout_ms"] / _MS
     nak_holdoff: float = CONSTANTS["nak_holdoff_ms"] / _MS
     handshake_attempts: int | None = 20
+    # LinkLost after this many heartbeat intervals with no valid frame from the MCU (Klipper: 4)
+    link_lost_misses: int = 4
     chunk_size: int = 200
 
     @property
@@ -126,6 +128,21 @@ class Stopped:
 class ProgramStored:
     length: int
     crc: int
+
+
+@dataclass(frozen=True, slots=True)
+class LinkLost:
+    """Nothing valid has come from the MCU for ``silent_for`` seconds (``link_lost_misses``
+    heartbeat intervals). The host keeps trying; LinkRestored follows when frames come back."""
+
+    silent_for: float
+
+
+@dataclass(frozen=True, slots=True)
+class LinkRestored:
+    """Valid frames arrive again after LinkLost; reset or resume handling carries on from here."""
+
+    silent_for: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -251,6 +268,8 @@ class HostLink:
         self._resend = 0                       # in-flight frames from this index on await resend
         self._probe_at = -1e18
         self._run_requests = 0
+        self._last_rx: float | None = None     # when the last valid MCU frame arrived
+        self.link_up = True
         self._runs: list[_Run] = []            # runs acknowledged and not yet finished or lost
         self.stats = {"sent_frames": 0, "retransmits": 0, "timeouts": 0, "naks": 0, "bad_frames": 0,
                       "probes": 0}
@@ -349,6 +368,11 @@ class HostLink:
             except MessageError:
                 self.stats["bad_frames"] += 1
                 continue
+            if self._last_rx is not None:
+                if not self.link_up:
+                    self.link_up = True
+                    events.append(LinkRestored(now - self._last_rx))
+                self._last_rx = now
             self._handle(item, message, now, events, out)
         out += self._pump(now, events)
         return bytes(out), events
@@ -456,6 +480,7 @@ class HostLink:
         self._note_executed(executed, events)
         self._rewind_to_executed()
         self._last_ping = now
+        self._last_rx = now                    # from here on, silence means a lost link
         events.append(Connected(identify, self._resume))
 
     def _rewind_to_executed(self) -> None:
@@ -617,6 +642,10 @@ class HostLink:
     def _pump(self, now: float, events: list[object]) -> bytes:
         out = bytearray()
         cfg = self.config
+        if (self.link_up and self._last_rx is not None
+                and now - self._last_rx >= cfg.link_lost_misses * cfg.heartbeat_interval):
+            self.link_up = False
+            events.append(LinkLost(now - self._last_rx))
         if self._stop_pending and now - self._stop_sent_at >= self.rto:
             end = self._emit(out, encode_frame(M.to_frame(M.Stop(self._stop_id), session=self.session)))
             self._stop_marks.setdefault(self._stop_id, end)

@@ -9,7 +9,8 @@ from protocol.definitions import ERROR_CODES, STATES, VERSION
 from protocol.errors import ProtocolError, ResumeError, VersionMismatchError
 from protocol.frames import crc32, encode_frame
 from protocol.link import (Connected, Executed, HostLink, LinkConfig, McuConfig, McuError, McuLink,
-                           McuReset, ProgramStored, RunFinished, RunLost, RunStarted, SessionLost,
+                           LinkLost, LinkRestored, McuReset, ProgramStored, RunFinished, RunLost,
+                           RunStarted, SessionLost,
                            Stopped)
 from protocol.opcodes import Motion, encode_motion
 
@@ -403,3 +404,47 @@ def test_runs_ack_lost_then_reset_is_reported_not_resent():
     wire.mcu.reset(wire.now)
     _after_reset_nothing_restarts(wire, request, program, "unacked")
     assert _program_runs(wire) == [0]
+
+
+# ---- link lost: nothing valid from the MCU for link_lost_misses heartbeat intervals -----------
+
+
+def _silence(wire, seconds, *, up_too=False, dt=0.01):
+    for _ in range(round(seconds / dt)):
+        wire.tick(dt)
+        wire.down.clear()                    # every frame from the MCU is lost
+        if up_too:
+            wire.up.clear()
+        wire.deliver("up", len(wire.up))
+        wire.down.clear()
+
+
+def test_link_lost_after_four_missed_heartbeats_then_restored():
+    wire = connected(McuConfig(stream_capacity=6, duration=lambda raw: 0.02))
+    wire.host.stream(commands(30))
+    wire.settle(limit=0.1, until=lambda: wire.host.executed >= 3)
+    last_heard = wire.now
+    limit = CFG.link_lost_misses * CFG.heartbeat_interval
+    _silence(wire, limit - 0.02)
+    assert wire.host.link_up and not any(isinstance(e, LinkLost) for e in wire.events)
+    _silence(wire, 0.05)
+    lost = [e for e in wire.events if isinstance(e, LinkLost)]
+    assert len(lost) == 1 and not wire.host.link_up
+    assert limit <= lost[0].silent_for <= limit + 0.02 and wire.now - last_heard >= limit
+    _silence(wire, 0.5)                      # still lost: reported once
+    assert len([e for e in wire.events if isinstance(e, LinkLost)]) == 1
+    assert_exactly_once(wire, 30)            # frames come back: the stream carries on
+    assert wire.host.link_up and any(isinstance(e, LinkRestored) for e in wire.events)
+
+
+def test_link_lost_while_the_mcu_resets_resumes_when_it_comes_back():
+    wire = connected(McuConfig(stream_capacity=6, duration=lambda raw: 0.02))
+    wire.host.stream(commands(20))
+    wire.settle(limit=0.1, until=lambda: wire.host.executed >= 3)
+    _silence(wire, 0.6, up_too=True)         # cable out
+    wire.mcu.reset(wire.now)
+    _silence(wire, 0.8, up_too=True)
+    assert any(isinstance(e, LinkLost) for e in wire.events)
+    assert_exactly_once(wire, 20)            # cable in: reset detected, resumed from executed
+    kinds = [type(e) for e in wire.events]
+    assert kinds.index(LinkLost) < kinds.index(LinkRestored) < kinds.index(McuReset)

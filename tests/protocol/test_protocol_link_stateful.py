@@ -111,6 +111,12 @@ def make_machine(seq_bits: int):
             assert len(mcu.rx) + on_the_way <= host.rx_outstanding
             assert ERROR_CODES["rx_overflow"] not in mcu.errors
 
+        @invariant()
+        def link_lost_only_after_the_configured_silence(self):
+            host, cfg = self.wire.host, self.wire.host.config
+            if not host.link_up:
+                assert self.wire.now - host._last_rx >= cfg.link_lost_misses * cfg.heartbeat_interval
+
         def teardown(self):
             self.wire.settle(limit=120.0, until=lambda: self.wire.host.executed == len(self.sent))
             log = self.wire.stream_log()
