@@ -189,6 +189,16 @@ class _Run:
 
 
 @dataclass(frozen=True, slots=True)
+class UploadRestarted:
+    """An unfinished upload died with the session (reset, lost session): the host is sending it
+    again from ``upload_begin``. The MCU's stored program is unchanged until the new commit."""
+
+    length: int
+    crc: int
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
 class McuError:
     code: int
     name: str
@@ -270,6 +280,7 @@ class HostLink:
         self._run_requests = 0
         self._last_rx: float | None = None     # when the last valid MCU frame arrived
         self.link_up = True
+        self._reset_seen = False               # a reset was detected since the last identify
         self._runs: list[_Run] = []            # runs acknowledged and not yet finished or lost
         self.stats = {"sent_frames": 0, "retransmits": 0, "timeouts": 0, "naks": 0, "bad_frames": 0,
                       "probes": 0}
@@ -474,16 +485,18 @@ class HostLink:
         self.identify = identify
         if self._boot_count is not None and identify.boot_count > self._boot_count:  # type: ignore[attr-defined]
             events.append(McuReset(identify.boot_count))  # type: ignore[attr-defined]
+            self._reset_seen = True
             self._runs_reset(events)            # a reset seen first as a lost session
         self._boot_count = identify.boot_count  # type: ignore[attr-defined]
         self.state = "connected"
         self._note_executed(executed, events)
-        self._rewind_to_executed()
+        self._rewind_to_executed(events)
+        self._reset_seen = False
         self._last_ping = now
         self._last_rx = now                    # from here on, silence means a lost link
         events.append(Connected(identify, self._resume))
 
-    def _rewind_to_executed(self) -> None:
+    def _rewind_to_executed(self, events: list[object]) -> None:
         """Forget everything in flight; resend commands from the executed index on."""
         self._inflight.clear()
         self._resend = 0
@@ -492,6 +505,9 @@ class HostLink:
         if self.queued_index > self.sent_index and not any(isinstance(i, _StreamTo) for i in self._outbox):
             self._outbox.appendleft(_StreamTo(self.queued_index))
         if self._uploading is not None:   # the staged bytes died with the session: start over
+            program = self._uploading.program
+            events.append(UploadRestarted(len(program), crc32(program),
+                                          "MCU reset" if self._reset_seen else "session changed"))
             self._outbox = deque(i for i in self._outbox if not isinstance(i, _UPLOAD_PARTS))
             self._outbox.appendleft(self._uploading)
             self._uploading = None
@@ -503,6 +519,7 @@ class HostLink:
             return
         self._boot_count = boot_count
         events.append(McuReset(boot_count))
+        self._reset_seen = True
         self._runs_reset(events)
         if self._stop_pending:
             self._stop_done(self.executed, events)

@@ -10,7 +10,7 @@ from protocol.errors import ProtocolError, ResumeError, VersionMismatchError
 from protocol.frames import crc32, encode_frame
 from protocol.link import (Connected, Executed, HostLink, LinkConfig, McuConfig, McuError, McuLink,
                            LinkLost, LinkRestored, McuReset, ProgramStored, RunFinished, RunLost,
-                           RunStarted, SessionLost,
+                           RunStarted, SessionLost, UploadRestarted,
                            Stopped)
 from protocol.opcodes import Motion, encode_motion
 
@@ -243,7 +243,36 @@ def test_reset_during_upload_keeps_old_program_and_restarts():
     wire.deliver("up", 2)                    # begin and one chunk
     wire.mcu.reset(wire.now)
     assert wire.mcu.program == old           # still valid: no verified commit yet
+    for _ in range(2000):                    # step by step: the old program holds until the commit
+        wire.tick(0.005)
+        wire.deliver("up", 1)
+        wire.deliver("down", len(wire.down))
+        if any(isinstance(e, ProgramStored) for e in wire.events):
+            break
+        assert wire.mcu.program == old and wire.mcu.program_crc == crc32(old)
+    restarted = [e for e in wire.events if isinstance(e, UploadRestarted)]
+    assert restarted == [UploadRestarted(len(new), crc32(new), "MCU reset")]   # said so, once
+    kinds = [type(e) for e in wire.events]
+    assert kinds.index(McuReset) < kinds.index(UploadRestarted) < kinds.index(Connected)
     wire.settle(limit=10, until=lambda: any(isinstance(e, ProgramStored) for e in wire.events))
+    assert wire.mcu.program == new
+    assert [e for e in wire.events if isinstance(e, ProgramStored)] == [ProgramStored(len(new), crc32(new))]
+
+
+def test_session_lost_mid_upload_restarts_it_and_says_so():
+    wire = connected(McuConfig(duration=lambda raw: 0.0))
+    old, new = b"\x01\x02\x03", b"".join(raw(400))
+    _upload(wire, old)
+    wire.events.clear()
+    wire.host.upload(new)
+    wire.tick()
+    wire.deliver("up", 2)
+    wire.mcu.feed(encode_frame(M.to_frame(M.Stop(99), session=wire.mcu.session)), wire.now)  # session ends
+    wire.up.clear()
+    wire.down.clear()
+    wire.settle(limit=10, until=lambda: any(isinstance(e, ProgramStored) for e in wire.events))
+    assert [e for e in wire.events if isinstance(e, UploadRestarted)] == [
+        UploadRestarted(len(new), crc32(new), "session changed")]
     assert wire.mcu.program == new
 
 
