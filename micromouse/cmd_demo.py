@@ -7,6 +7,7 @@ prints both side by side and writes a picture of them. No hardware involved.
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from micromouse.cmd_plan import PROFILES
@@ -34,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     from planner.check import check_maze
     from planner.formats import read_maze_file
 
+    shown = os.path.relpath(args.maze)
+    shown = args.maze if shown.startswith("..") else shown
     parsed = read_maze_file(args.maze)
     problems = check_maze(parsed)
     maze = parsed.maze
@@ -49,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
                     "time_ratio": ratio, "png": args.png})
         return 0
     verdict = "ok" if not problems else "; ".join(p.message for p in problems)
-    print(f"{args.maze}: {maze.width}x{maze.height} {parsed.format} maze, check: {verdict}")
+    print(f"{shown}: {maze.width}x{maze.height} {parsed.format} maze, check: {verdict}")
     for outcome in (shortest, fastest):
         print(f"  {outcome.planner:8s} {outcome.route.moves:3d} moves {outcome.route.turns:3d} turns "
               f"{outcome.time_s:8.3f} s   {' '.join(c.text for c in outcome.program)}")
