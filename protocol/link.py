@@ -413,15 +413,20 @@ class HostLink:
             if frame.session == self.session and self.session:
                 self._runs_state(message.state, events)
             if frame.session == 0 or frame.session != self.session:
-                if frame.session == 0 and self.state == "connected":
-                    self._lose_session("MCU ended the session", events)
+                # Connected, every MCU frame carries our session (FIFO line, identify last):
+                # another one means the MCU ended ours or adopted another (a stale hello).
+                if self.state == "connected":
+                    self._lose_session("MCU ended the session" if frame.session == 0
+                                       else "MCU is in another session", events)
                 return
             self._on_ack(message.ack_seq, now, events)
             self._note_executed(message.executed, events)
             return
         if frame.session != self.session or self.session == 0:
-            if frame.session == 0 and self.state == "connected" and isinstance(message, M.Nak):
-                self._lose_session("MCU has no session", events)
+            if self.state == "connected" and isinstance(message, M.Nak) and (
+                    frame.session == 0 or message.code == _ERR["no_session"]):
+                self._lose_session("MCU has no session" if frame.session == 0
+                                   else "MCU is in another session", events)
             return
         if isinstance(message, M.Ack):
             self._on_ack(message.ack_seq, now, events)

@@ -477,3 +477,24 @@ def test_link_lost_while_the_mcu_resets_resumes_when_it_comes_back():
     assert_exactly_once(wire, 20)            # cable in: reset detected, resumed from executed
     kinds = [type(e) for e in wire.events]
     assert kinds.index(LinkLost) < kinds.index(LinkRestored) < kinds.index(McuReset)
+
+
+def test_mcu_left_in_an_older_session_by_a_stale_hello_is_noticed():
+    # Found by the long stateful run: after several resets the MCU adopted an older hello
+    # that arrived last, while the host, connected in the newer session, ignored every frame
+    # of the other session and waited forever. Any other session from a connected MCU now
+    # starts a new (resuming) handshake.
+    wire = connected()
+    wire.host.stream(commands(3))
+    assert_exactly_once(wire, 3)
+    older = wire.host.session
+    wire.mcu.reset(wire.now)
+    wire.down.clear()
+    wire.settle(limit=2, until=lambda: wire.host.state == "connected" and wire.host.session != older)
+    # A stale hello of the old session reaches the MCU after the new handshake.
+    stale = encode_frame(M.to_frame(M.Hello(VERSION, 1, older, 1), session=older))
+    wire._push("down", wire.mcu.feed(stale, wire.now))
+    assert wire.mcu.session == older != wire.host.session
+    wire.host.stream(commands(5)[3:])
+    assert_exactly_once(wire, 5)
+    assert any(isinstance(e, SessionLost) and "another session" in e.reason for e in wire.events)
