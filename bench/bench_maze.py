@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from planner.errors import MazeFormatError, NoRouteError  # noqa: E402
-from planner.formats import parse_maze  # noqa: E402
+from planner.formats import find_maze_files, parse_maze  # noqa: E402
 from planner.search import bfs  # noqa: E402
 
 
@@ -56,13 +56,6 @@ def median_time(fn, repeat):
     return statistics.median(samples)
 
 
-def maze_files(corpus: Path):
-    for path in sorted(corpus.rglob("*")):
-        if path.is_file() and path.suffix in {".txt", ".maz", ".maze", ".num", ".map"} \
-                and path.name.lower() not in {"readme.txt", "license.txt"}:
-            yield path
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--corpus", type=Path, default=ROOT.parent / "shared" / "mazes")
@@ -70,7 +63,7 @@ def main() -> int:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     rows = defaultdict(lambda: defaultdict(list))
-    for path in maze_files(args.corpus):
+    for path in find_maze_files(args.corpus):
         data = path.read_bytes()
         try:
             maze = parse_maze(data, path=str(path)).maze.known()

@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 from planner.errors import NoRouteError, PlannerError  # noqa: E402
 from planner.fastest import plan_fastest  # noqa: E402
-from planner.formats import load_maze  # noqa: E402
+from planner.formats import find_maze_files, load_maze  # noqa: E402
 from planner.timing import load_timing, replace_params  # noqa: E402
 
 CORPUS = ROOT.parent / "shared" / "mazes"
@@ -40,15 +40,12 @@ REFERENCE_MS = {
     "32MM2008HX": 11856, "32MM2011HX": 9218, "32MM2012HX": 21478, "32MM2018HX": 27350,
     "32MM2023HX": 15596,
 }
-SUFFIXES = {".txt", ".maze", ".maz", ".num", ".map"}
 
 
 def corpus_mazes():
     """(path, maze) for every readable corpus maze of size 16x16 or 32x32, once per layout."""
     seen = set()
-    for path in sorted(CORPUS.rglob("*")):
-        if path.suffix.lower() not in SUFFIXES or not path.is_file():
-            continue
+    for path in find_maze_files(CORPUS):
         try:
             maze = load_maze(path).known()
         except (PlannerError, OSError):
@@ -100,7 +97,7 @@ def parity_rows():
 def compare_corpus(path: Path) -> list[dict]:
     from planner.compare import compare_maze, summarise
 
-    files = [p for p in sorted(CORPUS.rglob("*")) if p.is_file() and p.suffix.lower() in SUFFIXES]
+    files = find_maze_files(CORPUS)
     mazes = []
     for file in files:
         try:

@@ -15,11 +15,10 @@ import pytest
 
 from planner.check import check_maze
 from planner.errors import MazeFormatError, NoRouteError
-from planner.formats import ParsedMaze, read_maze_file
+from planner.formats import ParsedMaze, find_maze_files, read_maze_file
 from planner.problems import NO_ROUTE, UNKNOWN_WALLS
 from planner.search import bfs
 
-MAZE_SUFFIXES = {".txt", ".maze", ".map", ".maz", ".num"}
 EMPTY = "mackorone-mms/old/v2/res/maze/1x1.map"
 MAZE_TOOL = "micromouseonline-micromouse_maze_tool/mazefiles"
 
@@ -40,16 +39,11 @@ NO_ROUTE_FILES = {
 }
 
 
-def maze_files(corpus: Path) -> list[Path]:
-    return sorted(p for p in corpus.rglob("*")
-                  if p.is_file() and p.suffix.lower() in MAZE_SUFFIXES)
-
-
 @pytest.fixture(scope="module")
 def parsed(corpus: Path) -> dict[str, ParsedMaze]:
     """Every readable corpus maze by its path relative to the corpus."""
     result = {}
-    for path in maze_files(corpus):
+    for path in find_maze_files(corpus):
         name = path.relative_to(corpus).as_posix()
         if name != EMPTY:
             result[name] = read_maze_file(path)
@@ -57,7 +51,7 @@ def parsed(corpus: Path) -> dict[str, ParsedMaze]:
 
 
 def test_selection_finds_every_collection(corpus: Path) -> None:
-    files = maze_files(corpus)
+    files = find_maze_files(corpus)
     tops = {p.relative_to(corpus).parts[0] for p in files}
     assert tops == {"micromouseonline-mazefiles", "micromouseonline-micromouse_maze_tool",
                     "kerikun11-micromouse-maze-data", "mackorone-mms"}
@@ -67,7 +61,7 @@ def test_selection_finds_every_collection(corpus: Path) -> None:
 
 def test_every_file_parses_except_the_empty_one(corpus: Path) -> None:
     failures = {}
-    for path in maze_files(corpus):
+    for path in find_maze_files(corpus):
         try:
             read_maze_file(path)
         except MazeFormatError as error:

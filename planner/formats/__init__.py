@@ -35,7 +35,8 @@ from planner.maze import Maze
 from planner.problems import Problem
 
 __all__ = ["FORMATS", "MAX_FILE_BYTES", "MazeWriteError", "ParsedMaze", "SUFFIX_FORMATS",
-           "dump_maze", "load_maze", "parse_maze", "read_maze_file", "save_maze", "sniff_format"]
+           "dump_maze", "find_maze_files", "load_maze", "parse_maze", "read_maze_file", "save_maze",
+           "sniff_format"]
 
 MAX_FILE_BYTES = 1 << 20
 """The largest maze file read (1 MiB); a 64x64 grid is about 33 kB."""
@@ -147,6 +148,13 @@ def read_maze_file(path: str | os.PathLike[str]) -> ParsedMaze:
         raise MazeFileError(f"{name}: too large for a maze file (the limit is "
                             f"{MAX_FILE_BYTES} bytes)")
     return parse_maze(data, path=name)
+
+
+def find_maze_files(folder: str | os.PathLike[str]) -> list[Path]:
+    """Every regular file below ``folder`` whose suffix (any case) is a maze file's
+    (:data:`SUFFIX_FORMATS`), sorted: how a collection of mazes is gathered."""
+    return sorted(p for p in Path(folder).rglob("*")
+                  if p.suffix.lower() in SUFFIX_FORMATS and p.is_file())
 
 
 def load_maze(path: str | os.PathLike[str]) -> Maze:
