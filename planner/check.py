@@ -18,12 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.errors import NoRouteError
 from planner.formats import ParsedMaze, read_maze_file
 from planner.maze import Cell, Heading, Maze, WallState
 from planner.problems import (NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL, START_NOT_ENCLOSED,
                               UNKNOWN_BOUNDARY, UNKNOWN_WALLS, Problem)
-from planner.search import bfs
+from planner.search import reachable_cells
 
 Post = tuple[int, int]
 """A post by its lattice point ``(i, j)``: the south-west corner of cell ``(i, j)``."""
@@ -79,16 +78,6 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
-def _closed(maze: Maze) -> Maze:
-    """The maze with its outer boundary walled: a route never leaves the grid (an open
-    boundary is its own problem)."""
-    h, v = maze.horizontal_array().copy(), maze.vertical_array().copy()
-    h[0, :] = h[-1, :] = WallState.WALL
-    v[:, 0] = v[:, -1] = WallState.WALL
-    return Maze.from_arrays(h, v, start=maze.start, goals=maze.goals,
-                            start_heading=maze.start_heading)
-
-
 def check_maze(parsed: ParsedMaze) -> tuple[Problem, ...]:
     """Every problem of a parsed maze: its format problems, then the maze-level ones."""
     maze = parsed.maze
@@ -97,8 +86,9 @@ def check_maze(parsed: ParsedMaze) -> tuple[Problem, ...]:
                               (WallState.UNKNOWN, UNKNOWN_BOUNDARY, "unknown")):
         cells = boundary_cells(maze, state)
         if cells:
-            problems.append(Problem(code, f"{_plural(_count_boundary(maze, state), 'outer wall')} "
-                                          f"{'is' if _count_boundary(maze, state) == 1 else 'are'} "
+            count = _count_boundary(maze, state)
+            problems.append(Problem(code, f"{_plural(count, 'outer wall')} "
+                                          f"{'is' if count == 1 else 'are'} "
                                           f"{word}, at {_cells_text(cells)}", cells))
     if maze.has_unknown_walls():
         h, v = maze.horizontal_array(), maze.vertical_array()
@@ -119,9 +109,7 @@ def check_maze(parsed: ParsedMaze) -> tuple[Problem, ...]:
                                 f"start cell {maze.start} is open on "
                                 f"{len(open_sides)} sides ({''.join(d.letter for d in open_sides)})"
                                 ", not walled on three", (maze.start,)))
-    try:
-        bfs(_closed(maze))
-    except NoRouteError:
+    if not reachable_cells(maze) & maze.goals:
         goals = tuple(sorted(maze.goals))
         problems.append(Problem(NO_ROUTE, f"no route from start {maze.start} to the goal "
                                           f"{_cells_text(goals)} through known-open walls",
