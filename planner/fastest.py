@@ -254,8 +254,7 @@ def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot
     only the profile's commands and known-open walls (unknown walls count as walls)."""
     profile = get_profile(profile)
     _check_turns(model, profile)
-    if maze.has_unknown_walls():  # an already-known maze (the usual case) is used as is
-        maze = maze.known()
+    maze = maze.known()
     graph = _build_graph(maze, model, profile)
     return graph.solve()
 

@@ -253,7 +253,10 @@ class Maze:
                 yield heading, nxt
 
     def known(self) -> "Maze":
-        """A copy with every unknown wall taken as a wall: what a planner may rely on."""
+        """This maze with every unknown wall taken as a wall: what a planner may rely on
+        (the maze itself when nothing is unknown, which is the usual case)."""
+        if not self.has_unknown_walls():
+            return self
         h = self.horizontal_array().copy()
         v = self.vertical_array().copy()
         h[h == WallState.UNKNOWN] = WallState.WALL
