@@ -43,8 +43,7 @@ def run(args: argparse.Namespace) -> int:
     shortest = plan(maze, "bfs", timing=args.timing)
     fastest = plan(maze, "fastest", timing=args.timing, profile=args.profile)
     ratio = fastest.time_s / shortest.time_s if fastest.time_s and shortest.time_s else None
-    routes = [(f"{o.planner}: {o.route.moves} moves, {o.route.turns} turns, {o.time_s:.2f} s", o.route)
-              for o in (shortest, fastest)]
+    routes = [(o.summary, o.route) for o in (shortest, fastest)]
     write_png(maze, args.png, routes, title=f"{Path(args.maze).name}: timing {args.timing}")
     if args.json:
         print_json({"maze": args.maze, "problems": [p.code for p in problems],

@@ -48,6 +48,12 @@ class PlanOutcome:
     timing: str | None = None
     profile: str | None = None
 
+    @property
+    def summary(self) -> str:
+        """One line: planner, moves, turns and, when timed, the predicted time."""
+        text = f"{self.planner}: {self.route.moves} moves, {self.route.turns} turns"
+        return text if self.time_s is None else f"{text}, {self.time_s:.2f} s"
+
     def as_json(self, maze_path: str) -> dict[str, Any]:
         result: dict[str, Any] = {
             "maze": maze_path,

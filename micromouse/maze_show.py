@@ -32,16 +32,10 @@ def run(args: argparse.Namespace) -> int:
     for name in planners:
         outcomes.append(plan(maze, name, timing=timing, profile=args.profile))
     if args.png:
-        routes = []
-        for outcome in outcomes:
-            label = f"{outcome.planner}: {outcome.route.moves} moves, {outcome.route.turns} turns"
-            if outcome.time_s is not None:
-                label += f", {outcome.time_s:.2f} s"
-            routes.append((label, outcome.route))
-        write_png(maze, args.png, routes, title=args.maze)
+        write_png(maze, args.png, [(o.summary, o.route) for o in outcomes], title=args.maze)
         print(f"wrote {args.png}")
         return 0
     print(render_text(maze, outcomes[0].route if outcomes else None))
     for outcome in outcomes:
-        print(f"{outcome.planner}: {outcome.route.moves} moves, {outcome.route.turns} turns")
+        print(outcome.summary)
     return 0
