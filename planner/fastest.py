@@ -17,7 +17,11 @@ it is possible where every wall midpoint it crosses is open:
   it did not need to run in, so the command's time is the turn's own and consecutive
   corners (staircases) can be run without diagonals;
 * from a diagonal pose: ``D<n>`` n wall-to-wall steps; the 45 and 135 degree exits (the
-  reverse walks of the entries); ``FV90``: one diagonal step, then one at 90 degrees.
+  reverse walks of the entries); ``FV90``: one diagonal step onto the apex wall, across
+  it, and one diagonal step at 90 degrees round the post halfway between entry and exit
+  (only one side of the two crosses the apex wall: from each diagonal pose one V90).
+
+No command's walk visits a lattice point twice (``tests/test_fastest``).
 
 The planner is Dijkstra over states (pose, speed, whether a straight just ended) whose
 edges are single commands weighted by the same :func:`planner.timing.duration` that
@@ -119,11 +123,17 @@ def command_steps(command: Command, pose: Pose) -> tuple[list[tuple[int, int]], 
         want = (op.eighths) % 8
         return (steps, end) if change == want else None
     if kind == "FV90":
+        # one diagonal step onto the apex wall, straight across it, and out at 90 degrees:
+        # the turn rounds the post halfway between the entry and the exit wall. Only one
+        # side crosses the apex wall; the other would bounce back into the cell it came
+        # from (and round no post), which no mouse does.
         s = _sign(op)
         d2 = (d + 2 * s) % 8
         first = _diag_step(x, y, d)
-        qx, qy = x + DIRS[d][0], y + DIRS[d][1]
-        return first + _diag_step(qx, qy, d2), d2
+        second = _diag_step(x + DIRS[d][0], y + DIRS[d][1], d2)
+        if second[0] != first[1]:
+            return None
+        return first + second, d2
     return None
 
 

@@ -56,8 +56,9 @@ def test_diagonal_moves_and_exits_mirror_the_entries():
     assert _end(on_wall, Command(Op.DIAGONAL, 2)) == (4, 5, 1)
     assert _end(on_wall, Command(Op.TURN45_LEFT)) == (3, 5, 0)      # into (1, 2), north
     assert command_steps(Command(Op.TURN45_RIGHT), on_wall) is None  # wrong side of the cell
-    assert _end(on_wall, Command(Op.V90_RIGHT)) == (4, 3, 3)
-    assert _end(on_wall, Command(Op.V90_LEFT)) == (2, 5, 7)
+    assert command_steps(Command(Op.V90_RIGHT), on_wall) is None  # would bounce off (3, 4)
+    assert _end(on_wall, Command(Op.V90_LEFT)) == (2, 5, 7)  # across (3, 4), round post (2, 4)
+    assert _end((3, 4, 1), Command(Op.V90_RIGHT)) == (5, 4, 3)  # across (4, 5), round (4, 4)
     assert _end(on_wall, Command(Op.TURN135_LEFT)) == (1, 5, 6)
     # every exit walked backwards is an entry
     for cmd in (Command(Op.TURN45_LEFT), Command(Op.TURN135_LEFT)):
@@ -431,3 +432,61 @@ def test_gaps_in_the_outer_boundary_are_never_a_way_out(profile):
     plan = plan_fastest(maze, model, profile)
     trace(plan.program, maze)
     assert time_program(plan.program, model).time_s == pytest.approx(plan.time_s)
+
+
+# --------------------------------------------------------------------------- walk properties
+
+def _every_command_of_every_profile():
+    from planner.profiles import EXTRA_PROFILES
+
+    ops = {op for profile in (*PROFILES.values(), *EXTRA_PROFILES.values()) for op in profile.ops}
+    for op in sorted(ops, key=lambda o: o.value):
+        for count in ((1, 2, 3) if op.is_straight else (1,)):
+            yield Command(op, count)
+
+
+_POSES = [(11, 13, d) for d in (0, 2, 4, 6)] + [(x, y, d) for x, y in ((10, 13), (11, 12))
+                                                 for d in (1, 3, 5, 7)]
+
+
+@pytest.mark.parametrize("command", list(_every_command_of_every_profile()), ids=str)
+def test_no_command_revisits_a_lattice_point_or_touches_a_post(command):
+    for pose in _POSES:
+        walk = command_steps(command, pose)
+        if walk is None:
+            continue
+        x, y = pose[0], pose[1]
+        points = [(x, y)]
+        for dx, dy in walk[0]:
+            assert abs(dx) + abs(dy) == 1
+            x, y = x + dx, y + dy
+            points.append((x, y))
+        assert len(set(points)) == len(points), (command.text, pose, points)
+        assert not any(px % 2 == 0 and py % 2 == 0 for px, py in points), (command.text, pose)
+
+
+@pytest.mark.parametrize("op", (Op.V90_LEFT, Op.V90_RIGHT))
+def test_a_v90_crosses_its_apex_wall_and_rounds_the_post_between_entry_and_exit(op):
+    """kerikun11's V90: one diagonal step onto the apex wall, across it, and out at 90
+    degrees round the post that lies halfway between the entry and the exit wall. Of the
+    two sides only the one that crosses the apex wall exists (the other bounces back into
+    the cell it came from)."""
+    possible = 0
+    for pose in _POSES[4:]:
+        walk = command_steps(Command(op), pose)
+        if walk is None:
+            continue
+        possible += 1
+        steps, heading = walk
+        assert heading == (pose[2] + op.eighths) % 8
+        x, y = pose[0] + sum(s[0] for s in steps), pose[1] + sum(s[1] for s in steps)
+        assert (pose[0] + x) % 4 == 0 and (pose[1] + y) % 4 == 0  # the midpoint is a post
+        assert steps[1] == steps[2]  # straight across the apex wall
+    assert possible == 4  # from each diagonal heading, one of the two wall classes
+
+
+def test_v90_bounce_of_issue_7_is_not_a_command():
+    """The planner's ``D5 FV90R D6`` on a contest maze walked (5,22) (5,23) (4,23) (5,23)
+    (5,24): back into the cell it came from."""
+    assert command_steps(Command(Op.V90_RIGHT), (5, 22, 7)) is None  # NW, apex (4, 23)
+    assert _end((5, 22, 7), Command(Op.V90_LEFT)) == (3, 22, 5)  # across (4, 23), round (4, 22)
