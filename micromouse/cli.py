@@ -1,44 +1,50 @@
 """``micromouse``: the command-line entry point.
 
-Each subcommand lives in its own ``micromouse/cmd_*.py`` module exposing ``register(sub)``;
-heavy imports happen inside the command that needs them. Every error the project raises
-for bad input reaches the user as one line on stderr and exit status 2.
+Each command is a module of ``micromouse.commands`` (see its docstring); heavy imports happen
+inside the command that needs them. Every error the project raises for bad input reaches the
+user as one line on stderr (or, under ``--json``, one JSON object on stdout) and exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
-from typing import Sequence
+from typing import Any, Sequence
 
-COMMAND_MODULES = ("demo", "maze", "plan", "compare")
+from export.errors import ExportError
+from firmware_bridge.errors import BridgeError
+from micromouse import commands
+from micromouse.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_USER_ERROR
+from planner.errors import PlannerError
+from protocol.errors import ProtocolError
 
-EXIT_OK = 0
-EXIT_PROBLEMS = 1      # the command ran and found problems (e.g. `maze check`)
-EXIT_USER_ERROR = 2    # bad input: file, arguments, device
+# The root error of every layer: what a user can cause with bad input or a bad device.
+USER_ERRORS: tuple[type[Exception], ...] = (PlannerError, ProtocolError, ExportError, BridgeError)
 
 
-def _user_error_types() -> tuple[type[BaseException], ...]:
-    """The root error class of every layer that is installed."""
-    roots: list[type[BaseException]] = []
-    for module, name in (("planner.errors", "PlannerError"), ("protocol.errors", "ProtocolError"),
-                         ("export.errors", "ExportError"), ("firmware_bridge.errors", "BridgeError")):
-        try:
-            roots.append(getattr(importlib.import_module(module), name))
-        except (ImportError, AttributeError):
-            pass
-    return tuple(roots)
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("micromouse")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="micromouse",
-        description="From a known maze to a fast run: check mazes, plan routes, time them.")
+        description="From a known maze to a fast run: check mazes, plan routes, time them, "
+                    "and run them on a mouse or its emulator.")
+    parser.add_argument("--version", action="version", version=f"micromouse {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMAND_MODULES:
-        importlib.import_module(f"micromouse.cmd_{name}").register(sub)
+    commands.register_all(commands, sub)
     return parser
+
+
+def error_json(error: BaseException) -> dict[str, Any]:
+    """The JSON form of an error: the one-line message and, when known, the file it is about."""
+    return {"error": str(error), "file": getattr(error, "path", None)}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -46,11 +52,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except _user_error_types() as error:
+    except USER_ERRORS as error:
+        if getattr(args, "json", False):
+            from micromouse.output import print_json
+
+            print_json(error_json(error))
         print(f"micromouse: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print("micromouse: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK

@@ -50,3 +50,7 @@ class NoRouteError(PlannerError, LookupError):
 
 class TimingModelError(PlannerError, ValueError):
     """A timing model file or preset that is missing, malformed or incomplete."""
+
+
+class PlanOptionError(PlannerError, ValueError):
+    """Planner options that do not go together (an option the chosen planner would ignore)."""

@@ -350,5 +350,5 @@ def test_cli_reports_impossible_contest_in_one_line(capsys: pytest.CaptureFixtur
 
 
 def test_cli_kinds_match_the_generator() -> None:
-    from micromouse import maze_generate
+    from micromouse.commands.maze import generate as maze_generate
     assert maze_generate.KINDS == MAZE_KINDS

@@ -10,7 +10,7 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
-from micromouse.cli import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
+from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
 
 if TYPE_CHECKING:
     from planner.check import CheckReport

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.cmd_plan import PROFILES
+from micromouse.options import add_profile_argument, add_timing_argument
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -14,14 +14,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="draw the route of this planner (default bfs)")
     parser.add_argument("--compare", action="store_true",
                         help="draw the BFS and the fastest route together (PNG)")
-    parser.add_argument("--timing", metavar="PRESET|FILE", help="timing model for fastest")
-    parser.add_argument("--profile", default="pivot", choices=PROFILES)
+    add_timing_argument(parser, purpose="for fastest and --compare (default: stuart)")
+    add_profile_argument(parser, purpose="the command set routes are run with (default: pivot)")
     parser.add_argument("--png", metavar="FILE", help="write a picture instead of text")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from micromouse.cmd_plan import plan
+    from planner.plan import plan
     from micromouse.render import render_text, write_png
     from planner.formats import load_maze
 

@@ -10,9 +10,9 @@ import argparse
 import os
 from pathlib import Path
 
-from micromouse.cmd_plan import PROFILES
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
 
-BUNDLED_MAZE = Path(__file__).resolve().parents[1] / "mazes" / "headline.txt"
+BUNDLED_MAZE = Path(__file__).resolve().parents[2] / "mazes" / "headline.txt"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,27 +20,27 @@ def register(sub: argparse._SubParsersAction) -> None:
                             description=__doc__)
     parser.add_argument("--maze", default=str(BUNDLED_MAZE), metavar="FILE",
                         help="maze file (default: the bundled headline maze)")
-    parser.add_argument("--timing", default="stuart", metavar="PRESET|FILE")
-    parser.add_argument("--profile", default="pivot", choices=PROFILES)
+    add_timing_argument(parser, default="stuart")
+    add_profile_argument(parser, default="pivot", purpose="both routes are run with it")
     parser.add_argument("--png", default="out/demo.png", metavar="FILE",
                         help="where to write the picture (default out/demo.png)")
-    parser.add_argument("--json", action="store_true")
+    add_json_argument(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from micromouse.cmd_plan import plan
     from micromouse.output import print_json
     from micromouse.render import write_png
     from planner.check import check_maze
     from planner.formats import read_maze_file
+    from planner.plan import plan
 
     shown = os.path.relpath(args.maze)
     shown = args.maze if shown.startswith("..") else shown
     parsed = read_maze_file(args.maze)
     problems = check_maze(parsed)
     maze = parsed.maze
-    shortest = plan(maze, "bfs", timing=args.timing)
+    shortest = plan(maze, "bfs", timing=args.timing, profile=args.profile)
     fastest = plan(maze, "fastest", timing=args.timing, profile=args.profile)
     ratio = fastest.time_s / shortest.time_s if fastest.time_s and shortest.time_s else None
     routes = [(o.summary, o.route) for o in (shortest, fastest)]

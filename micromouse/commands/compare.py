@@ -12,19 +12,17 @@ import math
 import os
 import sys
 
-from micromouse.cli import EXIT_OK, EXIT_USER_ERROR
-from micromouse.cmd_plan import PROFILES
+from micromouse.exit_codes import EXIT_OK, EXIT_USER_ERROR
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("compare", help="shortest versus fastest route over many mazes",
                             description=__doc__)
     parser.add_argument("mazes", metavar="MAZE", nargs="+", help="maze files")
-    parser.add_argument("--timing", metavar="PRESET|FILE", default="stuart",
-                        help="timing model: stuart, kerikun-halfsize, classic or a TOML file (default stuart)")
-    parser.add_argument("--profile", choices=PROFILES, default="pivot",
-                        help="command set (default pivot)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_timing_argument(parser, default="stuart")
+    add_profile_argument(parser, default="pivot")
+    add_json_argument(parser)
     parser.set_defaults(func=run)
 
 

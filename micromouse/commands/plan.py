@@ -1,0 +1,50 @@
+"""``micromouse plan MAZE``: the route from start to goal and its program.
+
+--planner bfs gives the fewest moves, dijkstra the cheapest under a per-cell and
+per-quarter-turn cost, fastest the exact minimum of predicted time under a timing model.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+from planner.plan import PLANNERS
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("plan", help="plan a route from start to goal",
+                            description=__doc__)
+    parser.add_argument("maze", metavar="MAZE", help="maze file (text grid, .maz or .num)")
+    parser.add_argument("--planner", choices=PLANNERS, default="bfs",
+                        help="bfs (fewest moves), dijkstra (with --turn-cost) or fastest "
+                             "(least predicted time) (default: bfs)")
+    add_timing_argument(parser, purpose="fills time_s; fastest defaults to stuart")
+    add_profile_argument(parser, purpose="with bfs or dijkstra and --timing, their route is "
+                                         "run as fast as it allows (default: pivot)")
+    parser.add_argument("--turn-cost", type=float, default=None, metavar="CELLS",
+                        help="dijkstra only: cost of a quarter turn, in cell moves (default: 1)")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from micromouse.output import print_json
+    from planner.formats import load_maze
+    from planner.plan import plan
+
+    maze = load_maze(args.maze)
+    outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
+                   turn_cost=args.turn_cost)
+    if args.json:
+        print_json(outcome.as_json(args.maze))
+        return 0
+    route = outcome.route
+    time_text = ("" if outcome.time_s is None
+                 else f", predicted {outcome.time_s:.3f} s ({outcome.timing}, {outcome.profile})")
+    print(f"{args.maze}: {maze.width}x{maze.height}, start {maze.start} facing "
+          f"{maze.start_heading.name.lower()}, goal {sorted(maze.goals)}")
+    print(f"{outcome.planner}: {outcome.moves} moves, {outcome.turns} turns{time_text}")
+    print("route:   " + " ".join(f"({x},{y})" for x, y in route.cells))
+    print("program: " + " ".join(c.text for c in outcome.program))
+    return 0
