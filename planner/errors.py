@@ -49,7 +49,28 @@ class NoRouteError(PlannerError, LookupError):
 
 
 class TimingModelError(PlannerError, ValueError):
-    """A timing model file or preset that is missing, malformed or incomplete."""
+    """A timing model file or preset that is missing, malformed or incomplete.
+
+    ``key`` is the key as written in the file (``pivot.time90_s``), ``path`` and ``line``
+    where it stands when the model came from a file."""
+
+    def __init__(self, message: str, *, key: str | None = None, path: str | None = None,
+                 line: int | None = None) -> None:
+        self.reason = message
+        self.key = key
+        self.path = path
+        self.line = line
+        super().__init__(self._render())
+
+    def _render(self) -> str:
+        where = ""
+        if self.path is not None:
+            where = self.path + (f":{self.line}" if self.line is not None else "") + ": "
+        return where + (f"{self.key}: " if self.key else "") + self.reason
+
+    def located(self, path: str, line: int | None) -> "TimingModelError":
+        """The same error, naming the file (and line) it came from."""
+        return TimingModelError(self.reason, key=self.key, path=path, line=line)
 
 
 class PlanOptionError(PlannerError, ValueError):

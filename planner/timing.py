@@ -165,29 +165,33 @@ class TimingModel:
 
 
 def _validate(model: TimingModel) -> None:
-    def positive(name: str, value: float, allow_inf: bool = False) -> None:
+    """Every parameter in range; errors name the key as the TOML file writes it."""
+    def fail(key: str, reason: str) -> None:
+        raise TimingModelError(reason, key=key) from None
+
+    def positive(key: str, value: float, allow_inf: bool = False) -> None:
         if not (value > 0) or (math.isinf(value) and not allow_inf) or math.isnan(value):
-            raise TimingModelError(f"timing model {model.name!r}: {name} must be a positive number, not {value}")
+            fail(key, f"must be a positive number, not {value:g}")
 
     positive("cell_m", model.cell_m)
     for label, s in (("orthogonal", model.orthogonal), ("diagonal", model.diagonal)):
         positive(f"{label}.accel", s.accel, allow_inf=True)
         positive(f"{label}.top_speed", s.top_speed)
-    positive("pivot90_s", model.pivot90_s)
-    positive("pivot180_s", model.pivot180_s)
+    positive("pivot.time90_s", model.pivot90_s)
+    positive("pivot.time180_s", model.pivot180_s)
     for kind, turn in model.turns:
         if kind not in TURN_KINDS:
-            raise TimingModelError(f"timing model {model.name!r}: unknown turn kind {kind!r} (known: {', '.join(TURN_KINDS)})")
+            fail(f"turns.{kind}", f"unknown turn kind {kind!r} (known: {', '.join(TURN_KINDS)})")
         positive(f"turns.{kind}.time_s", turn.time_s)
         positive(f"turns.{kind}.speed", turn.speed)
         if not (turn.legs_m >= 0) or math.isinf(turn.legs_m):
-            raise TimingModelError(f"timing model {model.name!r}: turns.{kind}.legs_m must be >= 0")
+            fail(f"turns.{kind}.legs_m", f"must be a finite number >= 0, not {turn.legs_m:g}")
     for v in model.speeds:
         positive("speeds", v)
     for name in ("start_speed", "end_speed", "overhead_s", "quantum_s"):
         value = getattr(model, name)
         if not (value >= 0) or math.isinf(value):
-            raise TimingModelError(f"timing model {model.name!r}: {name} must be a finite number >= 0, not {value}")
+            fail(name, f"must be a finite number >= 0, not {value:g}")
 
 
 # --------------------------------------------------------------------------- physics
@@ -268,53 +272,97 @@ def duration(command: Command, context: MotionContext, model: TimingModel) -> fl
 
 # --------------------------------------------------------------------------- files
 
+_TOP_KEYS = {"format": False, "name": False, "description": False, "cell_m": True,
+             "start_speed": False, "end_speed": False, "speeds": False, "overhead_s": False,
+             "quantum_s": False, "orthogonal": True, "diagonal": True, "pivot": True,
+             "turns": False}
+"""Top-level keys of a timing model file, and whether each is required (docs/timing.md)."""
+
+
+def _table(data: Mapping[str, Any], key: str, label: str, keys: Mapping[str, bool]) -> Mapping[str, Any]:
+    """The sub-table ``data[key]`` checked against ``keys`` (name -> required)."""
+    full = f"{label}.{key}" if label else key
+    table = data.get(key, {})
+    if not isinstance(table, Mapping):
+        raise TimingModelError("must be a table", key=full)
+    for extra in sorted(set(table) - set(keys)):
+        raise TimingModelError(f"unknown key (known here: {', '.join(keys)})", key=f"{full}.{extra}")
+    for name, required in keys.items():
+        if required and name not in table:
+            raise TimingModelError("missing (required)", key=f"{full}.{name}")
+    return table
+
+
+def _number(table: Mapping[str, Any], key: str, label: str, default: float | None = None) -> float:
+    """``table[key]`` as a float; the error names the key as written in the file."""
+    full = f"{label}.{key}" if label else key
+    if key not in table:
+        if default is None:
+            raise TimingModelError("missing (required)", key=full)
+        return default
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TimingModelError(f"{value!r} is not a number", key=full)
+    return float(value)
+
+
 def from_dict(data: Mapping[str, Any], *, name: str | None = None) -> TimingModel:
-    """A model from the parsed TOML table (see the presets for the layout)."""
-    try:
-        version = data.get("format", FORMAT_VERSION)
-        if version != FORMAT_VERSION:
-            raise TimingModelError(f"timing model format {version} is not {FORMAT_VERSION}")
-        known = {"format", "name", "description", "cell_m", "start_speed", "end_speed", "speeds",
-                 "overhead_s", "quantum_s", "orthogonal", "diagonal", "pivot", "turns"}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise TimingModelError(f"unknown timing model key {unknown[0]!r}")
+    """A model from the parsed TOML table (every key: docs/timing.md)."""
+    version = data.get("format", FORMAT_VERSION)
+    if version != FORMAT_VERSION:
+        raise TimingModelError(f"format {version!r} is not {FORMAT_VERSION}", key="format")
+    _table({"": data}, "", "", _TOP_KEYS)
+    straight_keys = {"accel": True, "top_speed": True}
+    orthogonal = _table(data, "orthogonal", "", straight_keys)
+    diagonal = _table(data, "diagonal", "", straight_keys)
+    pivot = _table(data, "pivot", "", {"time90_s": True, "time180_s": True})
+    turn_tables = _table(data, "turns", "", {kind: False for kind in TURN_KINDS})
+    turns = []
+    for kind in turn_tables:
+        table = _table(turn_tables, kind, "turns", {"time_s": True, "speed": True, "legs_m": False})
+        label = f"turns.{kind}"
+        turns.append((kind, Turn(_number(table, "time_s", label), _number(table, "speed", label),
+                                 _number(table, "legs_m", label, 0.0))))
+    speeds = data.get("speeds", [])
+    if not isinstance(speeds, list):
+        raise TimingModelError(f"{speeds!r} is not a list of numbers", key="speeds")
+    return TimingModel(
+        name=str(data.get("name", name or "unnamed")),
+        description=str(data.get("description", "")),
+        cell_m=_number(data, "cell_m", ""),
+        orthogonal=Straight(_number(orthogonal, "accel", "orthogonal"),
+                            _number(orthogonal, "top_speed", "orthogonal")),
+        diagonal=Straight(_number(diagonal, "accel", "diagonal"),
+                          _number(diagonal, "top_speed", "diagonal")),
+        turns=tuple(turns),
+        pivot90_s=_number(pivot, "time90_s", "pivot"),
+        pivot180_s=_number(pivot, "time180_s", "pivot"),
+        start_speed=_number(data, "start_speed", "", 0.0),
+        end_speed=_number(data, "end_speed", "", 0.0),
+        speeds=tuple(_number({"speeds": v}, "speeds", "") for v in speeds),
+        overhead_s=_number(data, "overhead_s", "", 0.0),
+        quantum_s=_number(data, "quantum_s", "", 0.0),
+    )
 
-        def straight(table: Mapping[str, Any], label: str) -> Straight:
-            extra = sorted(set(table) - {"accel", "top_speed"})
-            if extra:
-                raise TimingModelError(f"unknown key {label}.{extra[0]}")
-            return Straight(float(table["accel"]), float(table["top_speed"]))
 
-        turns = []
-        for kind, table in data.get("turns", {}).items():
-            extra = sorted(set(table) - {"time_s", "speed", "legs_m"})
-            if extra:
-                raise TimingModelError(f"unknown key turns.{kind}.{extra[0]}")
-            turns.append((kind, Turn(float(table["time_s"]), float(table["speed"]),
-                                     float(table.get("legs_m", 0.0)))))
-        pivot = data["pivot"]
-        return TimingModel(
-            name=str(data.get("name", name or "unnamed")),
-            description=str(data.get("description", "")),
-            cell_m=float(data["cell_m"]),
-            orthogonal=straight(data["orthogonal"], "orthogonal"),
-            diagonal=straight(data["diagonal"], "diagonal"),
-            turns=tuple(turns),
-            pivot90_s=float(pivot["time90_s"]),
-            pivot180_s=float(pivot["time180_s"]),
-            start_speed=float(data.get("start_speed", 0.0)),
-            end_speed=float(data.get("end_speed", 0.0)),
-            speeds=tuple(float(v) for v in data.get("speeds", ())),
-            overhead_s=float(data.get("overhead_s", 0.0)),
-            quantum_s=float(data.get("quantum_s", 0.0)),
-        )
-    except KeyError as error:
-        raise TimingModelError(f"timing model {name or ''} lacks the key {error.args[0]!r}".replace("  ", " ")) from None
-    except (TypeError, ValueError, AttributeError) as error:
-        if isinstance(error, TimingModelError):
-            raise
-        raise TimingModelError(f"timing model {name or ''}: {error}".replace("  ", " ")) from None
+def key_line(text: str, key: str | None) -> int | None:
+    """The 1-based line of the TOML file ``text`` where the dotted ``key`` is written
+    (its table header for a table), or None where it is not written (a missing key)."""
+    if not key:
+        return None
+    *tables, leaf = key.split(".")
+    wanted = ".".join(tables)
+    current = ""
+    for number, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if line.startswith("[") and line.endswith("]"):
+            current = line.strip("[] ")
+            if current == key:
+                return number
+            continue
+        if "=" in line and current == wanted and line.split("=", 1)[0].strip().strip('"') == leaf:
+            return number
+    return None
 
 
 def to_dict(model: TimingModel) -> dict[str, Any]:
@@ -337,12 +385,18 @@ def to_dict(model: TimingModel) -> dict[str, Any]:
     }
 
 
-def loads_timing(text: str, *, name: str | None = None) -> TimingModel:
+def loads_timing(text: str, *, name: str | None = None, path: str | None = None) -> TimingModel:
+    """A model from TOML text; errors name ``path`` (when given), the line and the key."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
-        raise TimingModelError(f"timing model {name or ''}: bad TOML: {error}".replace("  ", " ")) from None
-    return from_dict(data, name=name)
+        raise TimingModelError(f"bad TOML: {error}", path=path) from None
+    try:
+        return from_dict(data, name=name)
+    except TimingModelError as error:
+        if path is None:
+            raise
+        raise error.located(path, key_line(text, error.key)) from None
 
 
 def dumps_timing(model: TimingModel) -> str:
@@ -357,7 +411,13 @@ def save_timing(model: TimingModel, path: str | os.PathLike[str]) -> None:
 @lru_cache(maxsize=32)
 def _load_cached(path: str, mtime: float) -> TimingModel:
     text = Path(path).read_text(encoding="utf-8")
-    return loads_timing(text, name=Path(path).stem)
+    return loads_timing(text, name=Path(path).stem, path=_shown(path))
+
+
+def _shown(path: str) -> str:
+    """A path as the user would write it: relative to the working folder when inside it."""
+    relative = os.path.relpath(path)
+    return path if relative.startswith("..") else relative
 
 
 def preset_names() -> tuple[str, ...]:
@@ -373,10 +433,10 @@ def load_timing(preset_or_path: str | os.PathLike[str]) -> TimingModel:
         return _load_cached(str(path.resolve()), path.stat().st_mtime)
     except (FileNotFoundError, IsADirectoryError, PermissionError) as error:
         raise TimingModelError(
-            f"timing model {text!r} is neither a preset ({', '.join(preset_names())}) nor a "
-            f"readable file: {error.strerror}") from None
+            f"neither a timing preset ({', '.join(preset_names())}) nor a readable file: "
+            f"{error.strerror}", path=text) from None
     except UnicodeDecodeError:
-        raise TimingModelError(f"timing model {text!r} is not UTF-8 text") from None
+        raise TimingModelError("not UTF-8 text", path=text) from None
 
 
 def _toml_value(value: Any) -> str:

@@ -6,23 +6,13 @@ missing corpus fails the run: CI always has it, so its absence is a broken set-u
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
-CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "mazes"
+from shared_corpus import CORPUS, corpus_path
 
-
-def corpus_path(folder: Path = CORPUS) -> Path:
-    """``folder`` if it exists; otherwise skip the test, or fail it when ``CI`` is "true"."""
-    if not folder.is_dir():
-        message = f"maze corpus not found at {folder}"
-        if os.environ.get("CI") == "true":
-            pytest.fail(message + " (required under CI)")
-        pytest.skip(message)
-    return folder
-
+__all__ = ["CORPUS", "corpus", "corpus_path"]
 
 @pytest.fixture(scope="session")
 def corpus() -> Path:

@@ -127,15 +127,8 @@ def test_no_route_mazes_are_reported_as_such(parsed: dict[str, ParsedMaze]) -> N
 
 
 def test_missing_corpus_skips_locally_and_fails_under_ci(tmp_path, monkeypatch) -> None:
-    import importlib.util
+    from shared_corpus import corpus_path
 
-    # Load this folder's conftest by path: tests/protocol has a conftest module too.
-    spec = importlib.util.spec_from_file_location("_root_conftest",
-                                                  Path(__file__).with_name("conftest.py"))
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    corpus_path = module.corpus_path
     missing = tmp_path / "no-corpus"
     monkeypatch.setenv("CI", "false")
     with pytest.raises(pytest.skip.Exception):

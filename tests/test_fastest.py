@@ -26,7 +26,7 @@ from planner.maze import Heading, Maze, WallState
 from planner.profiles import PROFILES, get_profile
 from planner.search import bfs
 from planner.timing import MotionContext, load_timing, try_duration
-from tests.strategies import mazes
+from strategies import mazes
 
 PRESETS = ("stuart", "kerikun-halfsize", "classic")
 
