@@ -15,11 +15,13 @@ from export.errors import ExportError
 from firmware_bridge.errors import BridgeError
 from micromouse import commands
 from micromouse.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_USER_ERROR
+from micromouse.output import OutputPathError
 from planner.errors import PlannerError
 from protocol.errors import ProtocolError
 
 # The root error of every layer: what a user can cause with bad input or a bad device.
-USER_ERRORS: tuple[type[Exception], ...] = (PlannerError, ProtocolError, ExportError, BridgeError)
+USER_ERRORS: tuple[type[Exception], ...] = (PlannerError, ProtocolError, ExportError, BridgeError,
+                                            OutputPathError)
 
 
 def _version() -> str:

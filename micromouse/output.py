@@ -3,11 +3,63 @@
 from __future__ import annotations
 
 import json
+import math
+import os
 import re
 import sys
+from pathlib import Path
 from typing import Any, Iterable, Iterator, TypeVar
 
 T = TypeVar("T")
+
+
+class OutputPathError(Exception):
+    """A file the user asked for that cannot be written where asked; one line, names the path."""
+
+    def __init__(self, path: str | os.PathLike[str], reason: str) -> None:
+        self.path = str(path)
+        super().__init__(f"{self.path}: {reason}")
+
+
+def output_path(path: str | os.PathLike[str], *, suffixes: tuple[str, ...] = ()) -> Path:
+    """``path``, ready to be written exactly as given.
+
+    A suffix outside ``suffixes`` (when given) is refused rather than silently changed.
+    Missing parent folders are created only inside the current folder; elsewhere the
+    folder must exist, so a typo never litters the filesystem.
+    """
+    target = Path(path)
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise OutputPathError(path, f"the file name must end in {' or '.join(suffixes)}")
+    if target.is_dir():
+        raise OutputPathError(path, "is a folder; give a file name")
+    parent = target.parent.resolve()
+    if not parent.is_dir():
+        here = Path.cwd().resolve()
+        if parent != here and here not in parent.parents:
+            raise OutputPathError(path, f"folder {target.parent} does not exist (only folders "
+                                        "inside the current one are created)")
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise OutputPathError(path, f"cannot create its folder: {error.strerror}") from None
+    return target
+
+
+def write_failed(path: str | os.PathLike[str], error: OSError) -> OutputPathError:
+    """The one-line error for an OSError met while writing ``path``."""
+    return OutputPathError(path, f"cannot write: {error.strerror or error}")
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float (NaN, inf) as None, so the output is JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
 
 
 _NUMBER_LIST = re.compile(r"\[\s*(-?[\d.eE+-]+(?:,\s*-?[\d.eE+-]+)*)\s*\]")
@@ -15,7 +67,7 @@ _NUMBER_LIST = re.compile(r"\[\s*(-?[\d.eE+-]+(?:,\s*-?[\d.eE+-]+)*)\s*\]")
 
 def print_json(value: Any) -> None:
     """One JSON document on stdout, indented, with short lists of numbers (cells) on one line."""
-    text = json.dumps(value, indent=2)
+    text = json.dumps(json_safe(value), indent=2, allow_nan=False)
     text = _NUMBER_LIST.sub(lambda m: "[" + re.sub(r",\s*", ", ", m.group(1)) + "]", text)
     sys.stdout.write(text + "\n")
 

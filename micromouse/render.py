@@ -46,7 +46,10 @@ def _route_points(route: Route) -> tuple[list[float], list[float]]:
 def write_png(maze: Maze, path: str | Path, routes: Sequence[tuple[str, Route]] = (),
               title: str | None = None) -> None:
     """A picture of the maze: walls black, unknown walls dashed, start green, goals gold,
-    each labelled route in its own colour."""
+    each labelled route in its own colour. Written to exactly ``path`` (a ``.png``)."""
+    from micromouse.output import output_path, write_failed
+
+    path = output_path(path, suffixes=(".png",))
     import matplotlib
 
     matplotlib.use("Agg")
@@ -93,6 +96,9 @@ def write_png(maze: Maze, path: str | Path, routes: Sequence[tuple[str, Route]] 
     axes.axis("off")
     if title:
         axes.set_title(title, fontsize=11)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=100, bbox_inches="tight")
-    plt.close(figure)
+    try:
+        figure.savefig(path, dpi=100, bbox_inches="tight", format="png")
+    except OSError as error:
+        raise write_failed(path, error) from None
+    finally:
+        plt.close(figure)

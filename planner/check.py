@@ -133,13 +133,14 @@ class CheckReport:
 
     def to_json(self) -> dict[str, object]:
         if self.parsed is None:
-            return {"path": self.path, "ok": False, "error": self.error}
+            return {"maze": self.path, "ok": False, "error": self.error}
         maze = self.parsed.maze
-        return {"path": self.path, "ok": self.ok, "format": self.parsed.format,
+        return {"maze": self.path, "ok": self.ok, "format": self.parsed.format,
                 "size": [maze.width, maze.height], "start": list(maze.start),
                 "heading": maze.start_heading.letter,
                 "goals": [list(g) for g in sorted(maze.goals)],
-                "problems": [p.to_json() for p in self.problems]}
+                "problems": [p.to_json() for p in self.problems],
+                "notes": list(self.parsed.notes)}
 
 
 def check_file(path: str | os.PathLike[str]) -> CheckReport:

@@ -25,14 +25,18 @@ class RunSummary:
     commands: int
     time_s: float
     program: tuple[Command, ...]
+    route: tuple[tuple[int, int], ...] = ()
 
     @classmethod
     def of(cls, plan: FastestPlan) -> "RunSummary":
-        return cls(plan.route.moves, plan.route.turns, len(plan.program), plan.time_s, plan.program)
+        return cls(plan.route.moves, plan.route.turns, len(plan.program), plan.time_s,
+                   plan.program, plan.route.cells)
 
-    def as_json(self) -> dict[str, Any]:
-        return {"moves": self.moves, "turns": self.turns, "commands": self.commands,
-                "time_s": round(self.time_s, 6), "program": format_program(self.program)}
+    def as_json(self, planner: str) -> dict[str, Any]:
+        """The names ``plan --json`` uses for the same things."""
+        return {"planner": planner, "moves": self.moves, "turns": self.turns,
+                "time_s": round(self.time_s, 6), "route": [list(c) for c in self.route],
+                "program": format_program(self.program)}
 
 
 @dataclass(frozen=True)
@@ -43,6 +47,8 @@ class Comparison:
     name: str
     bfs: RunSummary | None
     fastest: RunSummary | None
+    reason: str | None = None
+    """Why a route is missing (planner.plan.no_route_reason's words), None when both exist."""
 
     @property
     def saved_s(self) -> float | None:
@@ -60,24 +66,28 @@ class Comparison:
     def as_json(self) -> dict[str, Any]:
         saved, fraction = self.saved_s, self.saved_fraction
         return {"maze": self.name,
-                "bfs": None if self.bfs is None else self.bfs.as_json(),
-                "fastest": None if self.fastest is None else self.fastest.as_json(),
+                "bfs": None if self.bfs is None else self.bfs.as_json("bfs"),
+                "fastest": None if self.fastest is None else self.fastest.as_json("fastest"),
+                "reason": self.reason,
                 "saved_s": None if saved is None else round(saved, 6),
                 "saved_fraction": None if fraction is None else round(fraction, 6)}
 
 
 def compare_maze(maze: Maze, model: TimingModel, profile: str | Profile, name: str = "") -> Comparison:
     """BFS (fewest moves, run as fast as possible with the profile) versus fastest."""
+    from planner.plan import no_route_reason
+
     profile = get_profile(profile)
     known = maze.known()
     try:
         fastest = plan_fastest(known, model, profile)
     except NoRouteError:
-        return Comparison(name, None, None)
+        return Comparison(name, None, None, no_route_reason(maze, profile.name))
     try:
         shortest = fastest_on_route(known, bfs(known), model, profile)
     except NoRouteError:
-        return Comparison(name, None, RunSummary.of(fastest))
+        return Comparison(name, None, RunSummary.of(fastest),
+                          f"the {profile.name} profile's commands cannot run the BFS route")
     return Comparison(name, RunSummary.of(shortest), RunSummary.of(fastest))
 
 
@@ -87,12 +97,16 @@ class Summary:
 
     mazes: int
     compared: int
-    median_saved_s: float
-    mean_saved_s: float
-    max_saved_s: float
-    median_saved_fraction: float
-    mean_saved_fraction: float
-    max_saved_fraction: float
+    median_saved_s: float | None
+    mean_saved_s: float | None
+    max_saved_s: float | None
+    max_saved_s_maze: str | None
+    median_saved_fraction: float | None
+    mean_saved_fraction: float | None
+    max_saved_fraction: float | None
+    max_saved_fraction_maze: str | None
+    """Each maximum comes with the maze it was measured on; every figure is None when
+    nothing could be compared."""
 
     def as_json(self) -> dict[str, Any]:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
@@ -100,13 +114,15 @@ class Summary:
 
 def summarise(comparisons: Iterable[Comparison]) -> Summary:
     rows = list(comparisons)
-    saved = [c.saved_s for c in rows if c.saved_s is not None]
-    fractions = [c.saved_fraction for c in rows if c.saved_fraction is not None]
+    saved = [(c.saved_s, c.name) for c in rows if c.saved_s is not None]
+    fractions = [(c.saved_fraction, c.name) for c in rows if c.saved_fraction is not None]
 
-    def stats(values: list[float]) -> tuple[float, float, float]:
+    def stats(values: list[tuple[float, str]]) -> tuple[float | None, float | None, float | None, str | None]:
         if not values:
-            return (float("nan"),) * 3
-        return statistics.median(values), statistics.fmean(values), max(values)
+            return None, None, None, None
+        numbers = [v for v, _ in values]
+        top, maze = max(values, key=lambda item: item[0])
+        return statistics.median(numbers), statistics.fmean(numbers), top, maze
 
     s, f = stats(saved), stats(fractions)
     return Summary(len(rows), len(saved), *s, *f)

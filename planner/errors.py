@@ -45,7 +45,17 @@ class InvalidMazeError(PlannerError, ValueError):
 
 
 class NoRouteError(PlannerError, LookupError):
-    """No route exists from the start to any goal cell through known-open walls."""
+    """No route from the start to any goal cell: through known-open walls, or none the
+    profile's commands can run. ``path`` names the maze file once it is known."""
+
+    def __init__(self, message: str, *, path: str | None = None) -> None:
+        self.reason = message
+        self.path = path
+        super().__init__(message if path is None else f"{path}: {message}")
+
+    def located(self, path: str) -> "NoRouteError":
+        """The same error, naming the maze file."""
+        return NoRouteError(self.reason, path=path)
 
 
 class TimingModelError(PlannerError, ValueError):

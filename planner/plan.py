@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from planner.commands import Command, format_program
-from planner.errors import PlanOptionError
+from planner.errors import NoRouteError, PlanOptionError
 from planner.maze import Maze
 from planner.route import Route
 
@@ -77,6 +77,22 @@ def check_options(planner: str, *, timing: str | None, profile: str | None,
                               "give a timing model too")
 
 
+def no_route_reason(maze: Maze, profile: str | None = None) -> str:
+    """Why there is no route, the same words in every command: the walls, or the profile."""
+    from planner import search
+
+    try:
+        search.bfs(maze.known())
+    except NoRouteError:
+        text = (f"no route from start {maze.start} to the goal {sorted(maze.goals)} through "
+                "known-open walls")
+        if maze.has_unknown_walls():
+            text += " (unknown walls are taken as walls)"
+        return text
+    return (f"the {profile or DEFAULT_PROFILE} profile's commands cannot run any route from "
+            f"start {maze.start} to the goal {sorted(maze.goals)}")
+
+
 def plan(maze: Maze, planner: str, *, timing: str | None = None, profile: str | None = None,
          turn_cost: float | None = None) -> PlanOutcome:
     """Run one planner on the known part of ``maze`` (unknown walls count as walls).
@@ -84,9 +100,17 @@ def plan(maze: Maze, planner: str, *, timing: str | None = None, profile: str | 
     With a timing model, ``bfs`` and ``dijkstra`` report their own route run as fast as the
     profile's commands allow, so shortest and fastest are compared on equal commands.
     """
+    check_options(planner, timing=timing, profile=profile, turn_cost=turn_cost)
+    try:
+        return _plan(maze, planner, timing=timing, profile=profile, turn_cost=turn_cost)
+    except NoRouteError:
+        raise NoRouteError(no_route_reason(maze, profile)) from None
+
+
+def _plan(maze: Maze, planner: str, *, timing: str | None, profile: str | None,
+          turn_cost: float | None) -> PlanOutcome:
     from planner import search
 
-    check_options(planner, timing=timing, profile=profile, turn_cost=turn_cost)
     known = maze.known()
     if planner == "fastest":
         from planner.fastest import plan_fastest

@@ -52,7 +52,9 @@ def test_clean_file_reports_everything_and_exits_0(files, capsys) -> None:
     assert out.splitlines() == [
         f"{files['clean']}: 4x4 text, start (0, 0) facing north, "
         "goals (1, 1) (1, 2) (2, 1) (2, 2)",
-        "  ok"]
+        "  ok",
+        "  note: no goal is marked (G): the classic centre goal is assumed",
+        "1 files: 1 clean, 0 with problems, 0 unreadable"]
 
 
 def test_problems_are_listed_and_exit_1(files, capsys) -> None:
@@ -84,14 +86,18 @@ def test_json_lists_every_file(files, capsys) -> None:
             str(files["missing"])]
     assert main(argv) == EXIT_USER_ERROR
     out, err = capsys.readouterr()
-    clean, blank, missing = json.loads(out)
-    assert clean == {"path": str(files["clean"]), "ok": True, "format": "text",
+    result = json.loads(out)
+    clean, blank, missing = result["files"]
+    assert result["summary"] == {"files": 3, "clean": 1, "with_problems": 1, "unreadable": 1,
+                                 "allowed": []}
+    assert clean == {"maze": str(files["clean"]), "ok": True, "format": "text",
                      "size": [4, 4], "start": [0, 0], "heading": "N",
-                     "goals": [[1, 1], [1, 2], [2, 1], [2, 2]], "problems": []}
+                     "goals": [[1, 1], [1, 2], [2, 1], [2, 2]], "problems": [],
+                     "notes": ["no goal is marked (G): the classic centre goal is assumed"]}
     assert blank["ok"] is False and blank["format"] == "maz"
     assert {p["code"] for p in blank["problems"]} == {"post-without-wall", "start-not-enclosed"}
-    assert all(set(p) == {"code", "message", "cells"} for p in blank["problems"])
-    assert missing == {"path": str(files["missing"]), "ok": False,
+    assert all(set(p) == {"code", "message", "cells", "allowed"} for p in blank["problems"])
+    assert missing == {"maze": str(files["missing"]), "ok": False,
                        "error": f"{files['missing']}: no such file"}
     assert err.strip() == f"micromouse: {files['missing']}: no such file"
 
@@ -100,6 +106,26 @@ def test_json_exit_status_without_unreadable_files(files, capsys) -> None:
     assert main(["maze", "check", "--json", str(files["clean"])]) == EXIT_OK
     assert main(["maze", "check", "--json", str(files["blank"])]) == EXIT_PROBLEMS
     capsys.readouterr()
+
+
+def test_allow_relaxes_a_rule_but_still_reports_it(files, capsys) -> None:
+    blank = str(files["blank"])
+    assert main(["maze", "check", blank, "--allow", "post-without-wall"]) == EXIT_PROBLEMS
+    assert main(["maze", "check", blank, "--allow", "post-without-wall",
+                 "--allow", "start-not-enclosed"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "  post-without-wall (allowed): " in out
+    assert out.splitlines()[-1] == "1 files: 1 clean, 0 with problems, 0 unreadable"
+
+
+def test_a_marked_goal_gets_no_note(tmp_path, capsys) -> None:
+    marked = CLEAN.replace("|   |       |   |", "|   | G   G |   |").replace(
+        "|   |       |   |\no   o---o", "|   | G   G |   |\no   o---o")
+    assert marked != CLEAN
+    path = tmp_path / "marked.txt"
+    path.write_text(marked)
+    main(["maze", "check", "--json", str(path)])
+    assert json.loads(capsys.readouterr().out)["files"][0]["notes"] == []
 
 
 def test_no_route_is_reported(tmp_path, capsys) -> None:

@@ -322,7 +322,7 @@ def test_cli_writes_file_and_json(tmp_path, capsys: pytest.CaptureFixture[str]) 
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["kind"] == "braid" and summary["size"] == [16, 16] and summary["seed"] == 5
-    assert summary["dead_ends"] == 0 and summary["path"] == str(path)
+    assert summary["dead_ends"] == 0 and summary["output"] == str(path)
     loaded = formats.load_maze(path)
     expected = generate("braid", 16, 16, seed=5, contest=True)
     assert loaded.horizontal == expected.horizontal and loaded.vertical == expected.vertical

@@ -2,17 +2,17 @@
 
 Per maze: moves, turns and predicted time of the shortest (BFS) route run as fast as the
 profile allows, the same for the fastest route, and the time saved; then the median, mean
-and max saving. Unreadable files are reported on stderr and skipped (exit status 2).
+and max saving, each maximum with its maze. Exit status 1 when a maze has no route (each
+named with the reason), 2 when a file cannot be read (reported on stderr and skipped).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 
-from micromouse.exit_codes import EXIT_OK, EXIT_USER_ERROR
+from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
 from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
 
 
@@ -26,15 +26,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _fmt(value: float | None, spec: str) -> str:
-    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)
+def _fmt(value: float | int | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None else f"{100 * value:.1f}%"
 
 
 def run(args: argparse.Namespace) -> int:
+    from micromouse.inputs import load_maze
     from micromouse.output import print_json, progress
     from planner.compare import compare_maze, summarise
     from planner.errors import PlannerError
-    from planner.formats import load_maze
     from planner.timing import load_timing
 
     model = load_timing(args.timing)
@@ -43,14 +47,14 @@ def run(args: argparse.Namespace) -> int:
     for path in progress(args.mazes, label="compare"):
         try:
             maze = load_maze(path)
-        except (PlannerError, OSError) as error:
+        except PlannerError as error:
             errors.append({"maze": path, "error": str(error)})
             print(f"micromouse: {error}", file=sys.stderr)
             continue
         rows.append(compare_maze(maze, model, args.profile, path))
     summary = summarise(rows)
     if args.json:
-        print_json({"timing": model.name, "profile": args.profile,
+        print_json({"timing": args.timing, "profile": args.profile,
                     "mazes": [r.as_json() for r in rows], "summary": summary.as_json(),
                     "errors": errors})
     else:
@@ -58,16 +62,22 @@ def run(args: argparse.Namespace) -> int:
         print(f"{'maze':40s} {'bfs mv':>6s} {'turns':>5s} {'time s':>8s}  {'fast mv':>7s} {'turns':>5s} {'time s':>8s}  {'saved s':>8s} {'saved':>6s}")
         for r in rows:
             b, f = r.bfs, r.fastest
-            fraction = r.saved_fraction
             print(f"{os.path.basename(r.name)[-40:]:40s} "
                   f"{_fmt(None if b is None else b.moves, 'd'):>6s} {_fmt(None if b is None else b.turns, 'd'):>5s} "
                   f"{_fmt(None if b is None else b.time_s, '.3f'):>8s}  "
                   f"{_fmt(None if f is None else f.moves, 'd'):>7s} {_fmt(None if f is None else f.turns, 'd'):>5s} "
                   f"{_fmt(None if f is None else f.time_s, '.3f'):>8s}  {_fmt(r.saved_s, '.3f'):>8s} "
-                  f"{_fmt(None if fraction is None else 100 * fraction, '.1f'):>5s}%")
+                  f"{_pct(r.saved_fraction):>6s}")
+        for r in rows:
+            if r.reason is not None:
+                print(f"{r.name}: {r.reason}")
         s = summary
-        print(f"{s.compared} of {s.mazes} mazes compared (the rest: no route with this profile)")
-        print(f"saved: median {_fmt(s.median_saved_s, '.3f')} s ({_fmt(100 * s.median_saved_fraction, '.1f')}%), "
-              f"mean {_fmt(s.mean_saved_s, '.3f')} s ({_fmt(100 * s.mean_saved_fraction, '.1f')}%), "
-              f"max {_fmt(s.max_saved_s, '.3f')} s ({_fmt(100 * s.max_saved_fraction, '.1f')}%)")
-    return EXIT_USER_ERROR if errors else EXIT_OK
+        print(f"{s.compared} of {s.mazes} mazes compared")
+        if s.compared:
+            print(f"saved: median {_fmt(s.median_saved_s, '.3f')} s ({_pct(s.median_saved_fraction)}), "
+                  f"mean {_fmt(s.mean_saved_s, '.3f')} s ({_pct(s.mean_saved_fraction)})")
+            print(f"  most seconds saved: {_fmt(s.max_saved_s, '.3f')} s on {s.max_saved_s_maze}")
+            print(f"  largest share saved: {_pct(s.max_saved_fraction)} on {s.max_saved_fraction_maze}")
+    if errors:
+        return EXIT_USER_ERROR
+    return EXIT_PROBLEMS if any(r.reason is not None for r in rows) else EXIT_OK

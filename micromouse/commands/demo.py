@@ -32,28 +32,31 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json
     from micromouse.render import write_png
     from planner.check import check_maze
-    from planner.formats import read_maze_file
+    from micromouse.inputs import about_maze, read_maze
+    from micromouse.output import output_path
     from planner.plan import plan
 
     shown = os.path.relpath(args.maze)
     shown = args.maze if shown.startswith("..") else shown
-    parsed = read_maze_file(args.maze)
+    output_path(args.png, suffixes=(".png",))
+    parsed = read_maze(args.maze)
     problems = check_maze(parsed)
     maze = parsed.maze
-    shortest = plan(maze, "bfs", timing=args.timing, profile=args.profile)
-    fastest = plan(maze, "fastest", timing=args.timing, profile=args.profile)
+    with about_maze(args.maze):
+        shortest = plan(maze, "bfs", timing=args.timing, profile=args.profile)
+        fastest = plan(maze, "fastest", timing=args.timing, profile=args.profile)
     ratio = fastest.time_s / shortest.time_s if fastest.time_s and shortest.time_s else None
     routes = [(o.summary, o.route) for o in (shortest, fastest)]
     write_png(maze, args.png, routes, title=f"{Path(args.maze).name}: timing {args.timing}")
     if args.json:
-        print_json({"maze": args.maze, "problems": [p.code for p in problems],
+        print_json({"maze": args.maze, "problems": [p.to_json() for p in problems],
                     "bfs": shortest.as_json(args.maze), "fastest": fastest.as_json(args.maze),
                     "time_ratio": ratio, "png": args.png})
         return 0
     verdict = "ok" if not problems else "; ".join(p.message for p in problems)
     print(f"{shown}: {maze.width}x{maze.height} {parsed.format} maze, check: {verdict}")
     for outcome in (shortest, fastest):
-        print(f"  {outcome.planner:8s} {outcome.route.moves:3d} moves {outcome.route.turns:3d} turns "
+        print(f"  {outcome.planner:8s} {outcome.moves:3d} moves {outcome.turns:3d} turns "
               f"{outcome.time_s:8.3f} s   {' '.join(c.text for c in outcome.program)}")
     if ratio is not None:
         print(f"  fastest / shortest time: {ratio:.3f} ({args.timing}, {args.profile})")

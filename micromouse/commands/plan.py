@@ -29,13 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from micromouse.inputs import about_maze, load_maze
     from micromouse.output import print_json
-    from planner.formats import load_maze
     from planner.plan import plan
 
     maze = load_maze(args.maze)
-    outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
-                   turn_cost=args.turn_cost)
+    with about_maze(args.maze):
+        outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
+                       turn_cost=args.turn_cost)
     if args.json:
         print_json(outcome.as_json(args.maze))
         return 0

@@ -55,6 +55,11 @@ class ParsedMaze:
     maze: Maze
     format: str
     problems: tuple[Problem, ...] = ()
+    notes: tuple[str, ...] = ()
+    """Assumptions the reader made that the user should hear about (one line each)."""
+
+
+GOAL_ASSUMED = "no goal is marked (G): the classic centre goal is assumed"
 
 
 def _line_column(data: bytes, offset: int) -> tuple[int, int]:
@@ -114,7 +119,9 @@ def parse_maze(data: bytes, *, path: str | None = None) -> ParsedMaze:
         if fmt == "num":
             maze, problems = parse_num(text)
             return ParsedMaze(maze, "num", problems)
-        return ParsedMaze(parse_text(text), "text", ())
+        maze = parse_text(text)
+        # Any G in a text grid is a goal mark (the reader refuses other letters).
+        return ParsedMaze(maze, "text", (), () if "G" in text else (GOAL_ASSUMED,))
     except MazeFormatError as error:
         raise error.located(path) if path is not None else error from None
 

@@ -2,6 +2,8 @@
 
 Exit status: 0 when every file is clean, 1 when any has problems, 2 when any cannot be read
 (each such file gets one line on stderr; the others are still checked and reported).
+--allow CODE relaxes a rule: problems with that code are still reported, marked allowed,
+but do not make the exit status 1 (e.g. --allow post-without-wall for an older corpus).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
+from planner.problems import CODES
 
 if TYPE_CHECKING:
     from planner.check import CheckReport
@@ -21,8 +24,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                             description=__doc__)
     parser.add_argument("files", metavar="FILE", nargs="+",
                         help="maze file: ASCII grid, binary .maz or mms .num (sniffed)")
+    parser.add_argument("--allow", metavar="CODE", action="append", default=[],
+                        choices=CODES, help="report problems with this code but do not fail "
+                                            f"on them (repeatable; codes: {', '.join(CODES)})")
     parser.add_argument("--json", action="store_true",
-                        help="print one JSON list, one object per file")
+                        help="print one JSON object: the files and a summary")
     parser.set_defaults(func=run)
 
 
@@ -30,7 +36,12 @@ def _cell(cell: tuple[int, int]) -> str:
     return f"({cell[0]}, {cell[1]})"
 
 
-def describe(report: CheckReport) -> list[str]:
+def failing(report: CheckReport, allowed: frozenset[str]) -> bool:
+    """Whether ``report`` has a problem that is not allowed."""
+    return any(problem.code not in allowed for problem in report.problems)
+
+
+def describe(report: CheckReport, allowed: frozenset[str] = frozenset()) -> list[str]:
     """The human lines for one readable file."""
     assert report.parsed is not None
     maze = report.parsed.maze
@@ -40,8 +51,11 @@ def describe(report: CheckReport) -> list[str]:
              f"goal{'s' if len(goals) > 1 else ''} {' '.join(_cell(g) for g in goals)}"]
     if report.ok:
         lines.append("  ok")
+    for note in report.parsed.notes:
+        lines.append(f"  note: {note}")
     for problem in report.problems:
-        lines.append(f"  {problem.code}: {problem.message}")
+        mark = " (allowed)" if problem.code in allowed else ""
+        lines.append(f"  {problem.code}{mark}: {problem.message}")
     return lines
 
 
@@ -57,12 +71,26 @@ def run(args: argparse.Namespace) -> int:
         except PlannerError as error:
             print(f"micromouse: {error}", file=sys.stderr)
             reports.append(CheckReport(path, error=str(error)))
+    allowed = frozenset(args.allow)
+    unreadable = sum(report.error is not None for report in reports)
+    with_problems = sum(report.error is None and failing(report, allowed) for report in reports)
+    summary = {"files": len(reports), "clean": len(reports) - unreadable - with_problems,
+               "with_problems": with_problems, "unreadable": unreadable,
+               "allowed": sorted(allowed)}
     if args.json:
-        print_json([report.to_json() for report in reports])
+        files = []
+        for report in reports:
+            entry = report.to_json()
+            for problem in entry.get("problems", []):
+                problem["allowed"] = problem["code"] in allowed
+            files.append(entry)
+        print_json({"files": files, "summary": summary})
     else:
         for report in reports:
             if report.parsed is not None:
-                print("\n".join(describe(report)))
-    if any(report.error is not None for report in reports):
+                print("\n".join(describe(report, allowed)))
+        print(f"{summary['files']} files: {summary['clean']} clean, {with_problems} with "
+              f"problems, {unreadable} unreadable")
+    if unreadable:
         return EXIT_USER_ERROR
-    return EXIT_OK if all(report.ok for report in reports) else EXIT_PROBLEMS
+    return EXIT_PROBLEMS if with_problems else EXIT_OK

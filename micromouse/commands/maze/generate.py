@@ -69,15 +69,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--format", choices=FORMATS,
                         help="file format (default: from the output suffix; text on stdout)")
     parser.add_argument("--json", action="store_true",
-                        help="print a JSON summary (kind, size, seed, dead ends, path) instead "
+                        help="print a JSON summary (kind, size, seed, dead ends, output) instead "
                              "of the maze")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from micromouse.output import output_path
     from planner.formats import dump_maze, save_maze
     from planner.generate import dead_ends, generate
 
+    if args.output is not None:
+        output_path(args.output)  # refuse a folder outside this one before any work
     width, height = args.size
     maze = generate(args.kind, width, height, seed=args.seed, contest=args.contest,
                     braid_fraction=args.braid_fraction)
@@ -97,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         summary = {"kind": args.kind, "size": [width, height], "seed": args.seed,
                    "contest": args.contest,
                    "dead_ends": dead_ends(maze, contest=args.contest),
-                   "path": args.output}
+                   "output": args.output}
         if args.kind == "partial-braid":
             summary["braid_fraction"] = args.braid_fraction
         print_json(summary)

@@ -1,36 +1,53 @@
-"""``micromouse maze show MAZE``: draw a maze, with a planned route over it."""
+"""``micromouse maze show MAZE``: draw a maze, with a planned route over it.
+
+In the terminal one route is drawn; --compare draws the BFS and the fastest route together
+and needs --png.
+"""
 
 from __future__ import annotations
 
 import argparse
 
 from micromouse.options import add_profile_argument, add_timing_argument
+from planner.plan import PLANNERS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("show", help="draw a maze in the terminal or as a PNG")
-    parser.add_argument("maze", metavar="MAZE")
-    parser.add_argument("--route", nargs="?", const="bfs", choices=("bfs", "dijkstra", "fastest"),
-                        help="draw the route of this planner (default bfs)")
+    parser = sub.add_parser("show", help="draw a maze in the terminal or as a PNG",
+                            description=__doc__)
+    parser.add_argument("maze", metavar="MAZE", help="maze file (text grid, .maz or .num)")
+    parser.add_argument("--route", nargs="?", const="bfs", choices=PLANNERS,
+                        help="draw the route of this planner (default: bfs)")
     parser.add_argument("--compare", action="store_true",
-                        help="draw the BFS and the fastest route together (PNG)")
+                        help="draw the BFS and the fastest route together (needs --png)")
     add_timing_argument(parser, purpose="for fastest and --compare (default: stuart)")
     add_profile_argument(parser, purpose="the command set routes are run with (default: pivot)")
-    parser.add_argument("--png", metavar="FILE", help="write a picture instead of text")
+    parser.add_argument("--png", metavar="FILE.png", help="write a picture to FILE.png instead "
+                                                         "of drawing in the terminal")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from planner.plan import plan
+    from micromouse.inputs import about_maze, load_maze
+    from micromouse.output import output_path
     from micromouse.render import render_text, write_png
-    from planner.formats import load_maze
+    from planner.errors import PlanOptionError
+    from planner.plan import plan
 
+    if args.compare and args.route:
+        raise PlanOptionError("--compare draws the bfs and fastest routes; it takes no --route")
+    if args.compare and not args.png:
+        raise PlanOptionError("--compare draws two routes: give --png FILE.png (the terminal "
+                              "view draws one)")
+    if args.png:
+        output_path(args.png, suffixes=(".png",))
     maze = load_maze(args.maze)
-    outcomes = []
     planners = ["bfs", "fastest"] if args.compare else [args.route] if args.route else []
+    if not planners and (args.timing or args.profile):
+        raise PlanOptionError("--timing and --profile time a route: give --route or --compare")
     timing = args.timing or ("stuart" if args.compare else None)
-    for name in planners:
-        outcomes.append(plan(maze, name, timing=timing, profile=args.profile))
+    with about_maze(args.maze):
+        outcomes = [plan(maze, name, timing=timing, profile=args.profile) for name in planners]
     if args.png:
         write_png(maze, args.png, [(o.summary, o.route) for o in outcomes], title=args.maze)
         print(f"wrote {args.png}")
