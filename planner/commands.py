@@ -124,6 +124,16 @@ def format_program(program: Iterable[Command]) -> str:
     return " ".join(command.text for command in program)
 
 
+def count_turns(program: Iterable[Command]) -> int:
+    """The turns a program makes: one per turning command, a 180 degree one (``U``,
+    ``F180``) counting 2, as :attr:`planner.route.Route.turns` counts a pivot program's.
+    (A diagonal straight is no turn, though the cells it passes zig-zag.)"""
+    return sum(2 if abs(c.op.eighths) == 4 else 1 for c in program if c.op.eighths)
+
+
+def turn_degrees(program: Iterable[Command]) -> int:
+    """The total absolute heading change of a program, in degrees (``F45R D3 F45L``: 90)."""
+    return 45 * sum(abs(c.op.eighths) for c in program)
 
 
 def parse_program(text: str) -> tuple[Command, ...]:

@@ -26,15 +26,17 @@ class RunSummary:
     time_s: float
     program: tuple[Command, ...]
     route: tuple[tuple[int, int], ...] = ()
+    turn_degrees: int = 0
 
     @classmethod
     def of(cls, plan: FastestPlan) -> "RunSummary":
-        return cls(plan.route.moves, plan.route.turns, len(plan.program), plan.time_s,
-                   plan.program, plan.route.cells)
+        return cls(plan.route.moves, plan.turns, len(plan.program), plan.time_s,
+                   plan.program, plan.route.cells, plan.turn_degrees)
 
     def as_json(self, planner: str) -> dict[str, Any]:
         """The names ``plan --json`` uses for the same things."""
         return {"planner": planner, "moves": self.moves, "turns": self.turns,
+                "turn_degrees": self.turn_degrees,
                 "time_s": round(self.time_s, 6), "route": [list(c) for c in self.route],
                 "program": format_program(self.program)}
 

@@ -46,7 +46,7 @@ from typing import Iterable, NamedTuple, Sequence
 
 import numpy as np
 
-from planner.commands import Command, Op, merge_straights
+from planner.commands import Command, Op, count_turns, merge_straights, turn_degrees
 from planner.errors import InvalidMazeError, NoRouteError, TimingModelError
 from planner.maze import Cell, Heading, Maze, WallState
 from planner.profiles import Profile, get_profile
@@ -256,6 +256,17 @@ class FastestPlan:
     breakdown: tuple[tuple[Command, float], ...]
     profile: str
     timing: str
+
+    @property
+    def turns(self) -> int:
+        """The program's turns (:func:`planner.commands.count_turns`), not the zig-zag of
+        the cells a diagonal passes."""
+        return count_turns(self.program)
+
+    @property
+    def turn_degrees(self) -> int:
+        """The program's total absolute heading change, in degrees."""
+        return turn_degrees(self.program)
 
 
 def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot") -> FastestPlan:

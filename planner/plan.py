@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from planner.commands import Command, format_program
+from planner.commands import Command, count_turns, format_program, turn_degrees
 from planner.errors import NoRouteError, PlanOptionError
 from planner.maze import Maze
 from planner.route import Route
@@ -39,7 +39,14 @@ class PlanOutcome:
 
     @property
     def turns(self) -> int:
-        return self.route.turns
+        """The program's turns: one per turning command, a 180 counting 2 (for a diagonal
+        route not the zig-zag of the cells it passes)."""
+        return count_turns(self.program)
+
+    @property
+    def turn_degrees(self) -> int:
+        """The program's total absolute heading change, in degrees."""
+        return turn_degrees(self.program)
 
     @property
     def summary(self) -> str:
@@ -53,6 +60,7 @@ class PlanOutcome:
             "planner": self.planner,
             "moves": self.moves,
             "turns": self.turns,
+            "turn_degrees": self.turn_degrees,
             "time_s": None if self.time_s is None else round(self.time_s, 6),
             "route": [list(cell) for cell in self.route.cells],
             "program": format_program(self.program),

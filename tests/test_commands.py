@@ -49,3 +49,26 @@ def test_route_program_counts_turns_the_way_scripts_expect():
     route = Route(((0, 0), (0, 1), (0, 2), (1, 2), (0, 2)), Heading.NORTH)
     assert route.turns == 3
     assert format_program(route.pivot_program()) == "F2 R F1 U F1"
+
+
+def test_turns_count_turning_commands_and_turn_degrees_sum_heading_changes():
+    from planner.commands import count_turns, turn_degrees
+
+    assert count_turns(parse_program("F45R D59 F45R")) == 2
+    assert turn_degrees(parse_program("F45R D59 F45R")) == 90
+    assert count_turns(parse_program("F3 U F2 R F1 F180L FS90R F135L D2 FV90R F45R")) == 9
+    assert turn_degrees(parse_program("F3 U F2 R F1 F180L FS90R F135L D2 FV90R F45R")) == 180 + 90 + 180 + 90 + 135 + 90 + 45
+    assert count_turns(parse_program("F7 STOP")) == 0 == turn_degrees(())
+
+
+@given(st.lists(st.integers(0, 3), min_size=1, max_size=20))
+def test_a_pivot_program_turns_as_its_route(quarters):
+    from planner.commands import count_turns
+
+    cells, heading, at = [(0, 0)], Heading.NORTH, (0, 0)
+    for q in quarters:
+        heading = heading.turned(q)
+        at = (at[0] + heading.dx, at[1] + heading.dy)
+        cells.append(at)
+    route = Route(tuple(cells), Heading.NORTH)
+    assert count_turns(route.pivot_program()) == route.turns

@@ -490,3 +490,16 @@ def test_v90_bounce_of_issue_7_is_not_a_command():
     (5,24): back into the cell it came from."""
     assert command_steps(Command(Op.V90_RIGHT), (5, 22, 7)) is None  # NW, apex (4, 23)
     assert _end((5, 22, 7), Command(Op.V90_LEFT)) == (3, 22, 5)  # across (4, 23), round (4, 22)
+
+
+def test_turns_of_a_diagonal_route_are_its_turning_commands():
+    """Issue 7: ``F45R D59 F45R`` on an open 32x32 reported 61 turns (the cells' zig-zag)."""
+    from planner.plan import plan
+
+    outcome = plan(Maze.empty(32, 32, goals=[(31, 31)]), "fastest", timing="kerikun-halfsize",
+                   profile="diagonal")
+    assert outcome.program == parse_program("F45R D59 F45R")
+    assert (outcome.moves, outcome.turns, outcome.turn_degrees) == (62, 2, 90)
+    assert outcome.as_json("m")["turns"] == 2 and outcome.as_json("m")["turn_degrees"] == 90
+    best = plan_fastest(Maze.empty(32, 32, goals=[(31, 31)]), load_timing("kerikun-halfsize"), "diagonal")
+    assert (best.turns, best.turn_degrees) == (2, 90)
