@@ -21,6 +21,7 @@ proves it exact against a brute force over programs on small mazes.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Iterable, NamedTuple, Sequence
@@ -73,8 +74,29 @@ def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot
     profile = get_profile(profile)
     _check_turns(model, profile)
     maze = maze.known()
-    graph = _build_graph(maze, model, profile)
-    return graph.solve()
+    if _use_kernel():
+        return _solve_compiled(maze, model, profile)
+    return _build_graph(maze, model, profile).solve()
+
+
+def _use_kernel() -> bool:
+    """Whether to search with the compiled kernel (:mod:`planner.kernel`): where numba is
+    installed and ``MICROMOUSE_PLANNER`` is not ``scipy`` (the graph built with numpy and
+    searched by scipy, kept as the reference the kernel is tested against)."""
+    global _KERNEL
+    if _KERNEL is None:
+        if os.environ.get("MICROMOUSE_PLANNER", "") == "scipy":
+            return False
+        try:
+            import planner.kernel  # noqa: F401  (numba: about a second, once per process)
+        except ImportError:
+            _KERNEL = False
+        else:
+            _KERNEL = True
+    return _KERNEL
+
+
+_KERNEL: bool | None = None
 
 
 @lru_cache(maxsize=64)
@@ -775,3 +797,195 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
                     keep = np.flatnonzero(np.isfinite(weights) & leaves[dst_layer])
                     g.add(src_u[keep], dst_layer[keep], weights[keep])
     return g
+
+
+# --------------------------------------------------------------------------- the compiled search
+
+class _KernelTables(NamedTuple):
+    """Everything :func:`planner.kernel.search` needs that does not depend on the maze, for
+    one (model, profile): the speed layers and every command's weight from each."""
+
+    layers: tuple[tuple[int, float], ...]
+    start_layer: int
+    layer_terminal: np.ndarray
+    layer_start_only: np.ndarray
+    t_range: np.ndarray
+    t_op: np.ndarray
+    t_end: np.ndarray
+    n_range: np.ndarray
+    need: np.ndarray
+    turn_w: np.ndarray
+    turn_dst: np.ndarray
+    piv_op: np.ndarray
+    piv_turn: np.ndarray
+    piv_w: np.ndarray
+    rest: int
+    stop_w: np.ndarray
+    str_dst: np.ndarray
+    str_w: np.ndarray
+    str_op: np.ndarray
+    diagonal_straights: bool
+
+
+@lru_cache(maxsize=64)
+def _kernel_tables(model: TimingModel, profile: Profile) -> _KernelTables:
+    """The layers and weights of :func:`_build_graph`'s graph, as tables: free layers (0,
+    speed) and after-straight layers (1, exit speed), or one layer where they collapse."""
+    from planner.kernel import OPS
+
+    op_index = {op: i for i, op in enumerate(OPS)}
+    ops = profile.ops
+    turn_ops = list(_smooth_turns(profile))
+    pivots = [op for op in (Op.PIVOT_LEFT, Op.PIVOT_RIGHT, Op.PIVOT_AROUND) if op in ops]
+    has_diag = _has_diagonal(ops)
+    turn_speed = {op: model.turn(turn_kind(op) or "").speed for op in turn_ops}
+    speeds_used = set(turn_speed.values())
+    collapsed = (not pivots and len(speeds_used) <= 1
+                 and speeds_used <= {model.start_speed} and model.start_speed == model.end_speed)
+    if collapsed:
+        layers: list[tuple[int, float]] = [(0, model.start_speed)]
+        after_speeds: list[float] = []
+    else:
+        free_speeds = sorted({model.start_speed, 0.0} | speeds_used)
+        after_speeds = sorted(speeds_used | ({0.0} if pivots else set()) | {model.end_speed})
+        layers = [(0, s) for s in free_speeds] + [(1, s) for s in after_speeds]
+    index = {key: i for i, key in enumerate(layers)}
+    n_layers = len(layers)
+    terminal = np.array([(flag == 0 and s <= model.end_speed) or (flag == 1 and s == model.end_speed)
+                         for flag, s in layers], np.uint8)
+    start_only = np.array([not collapsed and flag == 0 and s != 0.0 and s not in speeds_used
+                           for flag, s in layers], np.uint8)
+
+    # turn walks per start class and heading, and the lattice points each must find open
+    t_range = np.zeros((24, 2), np.int64)
+    t_op: list[int] = []
+    t_end: list[tuple[int, int, int]] = []
+    n_range: list[tuple[int, int]] = []
+    need: list[tuple[int, int]] = []
+    for cls, (rx, ry) in enumerate(((1, 1), (2, 1), (1, 2))):
+        for d in range(8):
+            t_range[cls * 8 + d, 0] = len(t_op)
+            if (d % 2 == 0) == (cls == 0):
+                for op in sorted(turn_ops, key=lambda o: o.value):
+                    walk = command_steps(Command(op), (rx, ry, d))
+                    if walk is None:
+                        continue
+                    first = len(need)
+                    x = y = 0
+                    for dx, dy in walk[0]:
+                        x, y = x + dx, y + dy
+                        need.append((x, y))
+                    t_op.append(op_index[op])
+                    t_end.append((x, y, walk[1]))
+                    n_range.append((first, len(need)))
+            t_range[cls * 8 + d, 1] = len(t_op)
+    turn_w = np.full((len(OPS), n_layers, 2), np.inf)
+    turn_dst = np.zeros((len(OPS), n_layers), np.int64)
+    for op in turn_ops:
+        o, v_out = op_index[op], turn_speed[op]
+        for li, (flag, s) in enumerate(layers):
+            if collapsed or flag == 0 or s == v_out:
+                u = s if flag == 0 else v_out
+                turn_dst[o, li] = 0 if collapsed else index[(0, v_out)]
+                for diag in (0, 1):
+                    turn_w[o, li, diag] = _turn_weight(model, (op,), u, bool(diag))
+    piv_w = np.full((len(pivots), n_layers), np.inf)
+    stop_w = np.full((n_layers, 2), np.inf)
+    if not collapsed:
+        for li, (flag, s) in enumerate(layers):
+            if flag == 0 or s == 0.0:
+                for i, op in enumerate(pivots):
+                    piv_w[i, li] = _turn_weight(model, (op,), s, False)
+            if flag == 0 and s > 0:
+                for diag in (0, 1):
+                    stop_w[li, diag] = _turn_weight(model, (Op.STOP,), s, bool(diag))
+    width = max(1, len(after_speeds))
+    str_dst = np.full((n_layers, width), -1, np.int64)
+    str_w = np.full((n_layers, width, 2, _KMAX + 1), np.inf)
+    for li, (flag, s) in enumerate(layers):
+        if flag != 0:
+            continue
+        exits = [(0, s)] if collapsed else [(index[(1, w)], w) for w in after_speeds]
+        for j, (dst, w) in enumerate(exits):
+            str_dst[li, j] = dst
+            str_w[li, j, 0] = _straight_table(model, Op.FORWARD, s, w)[0]
+            str_w[li, j, 1] = _straight_table(model, Op.DIAGONAL, s, w)[0]
+    tables = _KernelTables(
+        tuple(layers), index[(0, model.start_speed)], terminal, start_only, t_range,
+        np.array(t_op, np.int64), np.array(t_end, np.int64).reshape(-1, 3),
+        np.array(n_range, np.int64).reshape(-1, 2), np.array(need, np.int64).reshape(-1, 2),
+        turn_w, turn_dst, np.array([op_index[op] for op in pivots], np.int64),
+        np.array([op.eighths % 8 for op in pivots], np.int64), piv_w,
+        -1 if collapsed else index[(0, 0.0)], stop_w, str_dst, str_w,
+        np.array([op_index[Op.FORWARD], op_index[Op.DIAGONAL], op_index[Op.STOP]], np.int64),
+        Op.DIAGONAL in ops)
+    for value in tables:
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    return tables
+
+
+def _solve_compiled(maze: Maze, model: TimingModel, profile: Profile) -> FastestPlan:
+    """:func:`plan_fastest` by :func:`planner.kernel.search`; the program is read off the
+    moves that reached each state, each timed with the number its edge weighed."""
+    from planner.kernel import OPS, search
+
+    tb = _kernel_tables(model, profile)
+    gx, gy = 2 * maze.width + 1, 2 * maze.height + 1
+    per_layer = gx * gy * 8
+    open_ = lattice_open(maze).ravel()
+    goals = np.array([(2 * x + 1) * gy + 2 * y + 1 for x, y in maze.goals], np.int64)
+    sx, sy, sd = start_pose(maze)
+    start = tb.start_layer * per_layer + (sx * gy + sy) * 8 + sd
+    best, dist, pred, code = search(
+        open_, gx, gy, goals, start, tb.layer_terminal, tb.layer_start_only, tb.t_range,
+        tb.t_op, tb.t_end, tb.n_range, tb.need, tb.turn_w, tb.turn_dst, tb.piv_op,
+        tb.piv_turn, tb.piv_w, tb.rest, tb.stop_w, tb.str_dst, tb.str_w, tb.str_op,
+        tb.diagonal_straights)
+    if best < 0:
+        raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
+                           f"with the {profile.name} profile")
+    path = [int(best)]
+    back = memoryview(pred)
+    while path[-1] != start:
+        path.append(back[path[-1]])
+    path.reverse()
+    codes = code[path[1:]].tolist()
+    speeds = [tb.layers[s // per_layer][1] for s in path]
+    breakdown: list[tuple[Command, float]] = []
+    straights_in_a_row = was_straight = False
+    for i, c in enumerate(codes):
+        op, k = OPS[c >> 10], c & 1023
+        if op.is_straight:
+            breakdown.append(_straight_command(model, op, speeds[i], speeds[i + 1], k))
+            straights_in_a_row = straights_in_a_row or was_straight
+            was_straight = True
+        else:
+            diag = bool(path[i] & 1)  # the heading is the state id's low three bits
+            breakdown.append((_COMMAND_OF[op], _turn_weight(model, (op,), speeds[i], diag)))
+            was_straight = False
+    return _finish(maze, model, profile, breakdown, straights_in_a_row, float(dist[best]))
+
+
+_COMMAND_OF = {op: Command(op) for op in Op if not op.is_straight}
+
+
+def _finish(maze: Maze, model: TimingModel, profile: Profile, breakdown: list[tuple[Command, float]],
+            straights_in_a_row: bool, planned: float) -> FastestPlan:
+    """The plan from the commands of a best path: straights that a tie put in a row merged
+    (and the program re-timed then, as where it ends faster than the end speed); its time
+    checked against the search's."""
+    program = tuple(command for command, _ in breakdown)
+    merged = merge_straights(program) if straights_in_a_row else program
+    if merged != program or (program and program[-1].op.is_straight is False
+                             and model.exit_speed(program[-1], 0.0, 0.0) > model.end_speed):
+        timing = time_program(merged, model)  # rare: re-time what changed
+        breakdown, program, total = list(timing.breakdown), timing.program, timing.time_s
+    else:
+        total = 0.0
+        for _, t in breakdown:  # the order and the numbers time_program uses
+            total += t
+    if not math.isclose(total, planned, rel_tol=1e-9, abs_tol=1e-9):
+        raise TimingModelError(f"internal: planned {planned} s but the program times {total} s")
+    return FastestPlan(_route_of_program(program, start_pose(maze), maze.start_heading),
+                       program, total, tuple(breakdown), profile.name, model.name)

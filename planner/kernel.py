@@ -1,0 +1,227 @@
+"""The fastest planner's search, compiled: Dijkstra over the implicit state graph.
+
+The graph of :mod:`planner.fastest` (states: speed layer x lattice point x heading; edges:
+one command each) is never built here: each popped state generates its commands from
+maze-independent tables (turn walks per start class and heading, every weight per layer),
+checks the lattice points they cross and relaxes their end states; the search stops at the
+first goal state popped. Compiled with numba, ``cache=True``: the machine code is kept on
+disk beside this file (or in numba's user cache where that is read-only), so only the very
+first run on an install compiles (``scripts/venv.sh`` does that run); ``import planner``
+never imports numba, :func:`planner.fastest.plan_fastest` does on its first call.
+
+State id: ``layer * (gx * gy * 8) + (x * gy + y) * 8 + heading``. The move that reached
+state s is ``code[s] = op_index * 1024 + count`` (``op_index`` into :data:`OPS`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from planner.commands import Op
+
+OPS = tuple(Op)
+"""Op by index, as ``code`` stores it."""
+
+_DX = np.array([0, 1, 1, 1, 0, -1, -1, -1], np.int64)
+_DY = np.array([1, 1, 0, -1, -1, -1, 0, 1], np.int64)
+
+
+@njit(cache=True, nogil=True)
+def _sift_up(keys, states, pos, i, key, state):
+    """Put ``state`` with ``key`` at heap slot ``i`` or above (keys only ever fall)."""
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        states[i] = states[parent]
+        pos[states[i]] = i
+        i = parent
+    keys[i] = key
+    states[i] = state
+    pos[state] = i
+
+
+@njit(cache=True, nogil=True)
+def _pop(keys, states, pos, size):
+    """Remove the heap's least state; the heap's new size is ``size - 1``."""
+    state = states[0]
+    pos[state] = -2  # settled
+    size -= 1
+    if size == 0:
+        return state
+    last_k, last_s = keys[size], states[size]
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        if child + 1 < size and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= last_k:
+            break
+        keys[i] = keys[child]
+        states[i] = states[child]
+        pos[states[i]] = i
+        i = child
+    keys[i] = last_k
+    states[i] = last_s
+    pos[last_s] = i
+    return state
+
+
+@njit(cache=True, nogil=True)
+def _relax(keys, states, pos, size, state, key):
+    """Queue ``state`` at ``key``, or move it up to ``key``; the new heap size."""
+    at = pos[state]
+    if at == -1:
+        _sift_up(keys, states, pos, size, key, state)
+        return size + 1
+    if at >= 0:
+        _sift_up(keys, states, pos, at, key, state)
+    return size
+
+
+@njit(cache=True, nogil=True)
+def search(open_, gx, gy, goals, start, layer_terminal, layer_start_only,
+           t_range, t_op, t_end, n_range, need, turn_w, turn_dst,
+           piv_op, piv_turn, piv_w, rest, stop_w,
+           str_dst, str_w, str_op, diagonal_straights):
+    """The cheapest goal state from ``start``, or -1; and dist, pred, code.
+
+    ``open_[p]``: lattice point p (x * gy + y) is open (cell centres always, wall midpoints
+    when open, posts never). ``goals``: the goal cells' centre points. Per layer L:
+    ``layer_terminal[L]`` (a goal centre on an orthogonal heading ends the run there),
+    ``layer_start_only[L]`` (commands only from the start state). Turn walk t (``t_range[cls *
+    8 + heading]`` is the span of walks from a start of class cls: 0 centre, 1 vertical, 2
+    horizontal wall midpoint): its op ``t_op[t]``, its end ``t_end[t] = (dx, dy, heading)``
+    and the points it must find open, ``need[n_range[t, 0]:n_range[t, 1]]`` (dx, dy);
+    ``turn_w[o, L, diag]`` its weight from layer L (inf: not from there) and
+    ``turn_dst[o, L]`` the layer it enters. Pivots (at centres): op ``piv_op[i]`` turns by
+    ``piv_turn[i]`` eighths, weight ``piv_w[i, L]``, into layer ``rest``; STOP:
+    ``stop_w[L, diag]`` into ``rest``. Straights from layer L: into layers ``str_dst[L, j]``
+    (-1: none) with weight ``str_w[L, j, diagonal, k]`` for k counts (``str_op``: the op
+    index of FORWARD and DIAGONAL)."""
+    n_layers = layer_terminal.shape[0]
+    per_layer = gx * gy * 8
+    n = n_layers * per_layer
+    dist = np.full(n, np.inf)
+    pred = np.empty(n, np.int64)
+    code = np.empty(n, np.int64)
+    pos = np.full(n, -1, np.int64)  # heap slot of each state; -1 never queued, -2 settled
+    goal_point = np.zeros(gx * gy, np.uint8)
+    for g in goals:
+        goal_point[g] = 1
+    keys = np.empty(n, np.float64)  # an indexed heap: each state queued at most once
+    states = np.empty(n, np.int64)
+    dist[start] = 0.0
+    pred[start] = -1
+    code[start] = -1
+    _sift_up(keys, states, pos, 0, 0.0, start)
+    size = 1
+    kmax = str_w.shape[3] - 1
+    while size > 0:
+        s = _pop(keys, states, pos, size)
+        size -= 1
+        here = dist[s]
+        layer = s // per_layer
+        rem = s - layer * per_layer
+        p = rem >> 3
+        d = rem & 7
+        x = p // gy
+        y = p - x * gy
+        diag = d & 1
+        if layer_terminal[layer] and not diag and goal_point[p]:
+            return s, dist, pred, code
+        if layer_start_only[layer] and s != start:
+            continue
+        cls = 0 if (x & 1) and (y & 1) else (1 if (x & 1) == 0 else 2)
+        # turns
+        for t in range(t_range[cls * 8 + d, 0], t_range[cls * 8 + d, 1]):
+            o = t_op[t]
+            w = turn_w[o, layer, diag]
+            if w == np.inf:
+                continue
+            ok = True
+            for i in range(n_range[t, 0], n_range[t, 1]):
+                qx = x + need[i, 0]
+                qy = y + need[i, 1]
+                if qx < 0 or qy < 0 or qx >= gx or qy >= gy or not open_[qx * gy + qy]:
+                    ok = False
+                    break
+            if not ok:
+                continue
+            ex = x + t_end[t, 0]
+            ey = y + t_end[t, 1]
+            target = turn_dst[o, layer] * per_layer + (ex * gy + ey) * 8 + t_end[t, 2]
+            nd = here + w
+            if nd < dist[target]:
+                dist[target] = nd
+                pred[target] = s
+                code[target] = o * 1024 + 1
+                size = _relax(keys, states, pos, size, target, nd)
+        # pivots and STOP, into the rest layer
+        if rest >= 0:
+            if not diag:
+                for i in range(piv_op.shape[0]):
+                    w = piv_w[i, layer]
+                    if w == np.inf:
+                        continue
+                    target = rest * per_layer + p * 8 + ((d + piv_turn[i]) & 7)
+                    nd = here + w
+                    if nd < dist[target]:
+                        dist[target] = nd
+                        pred[target] = s
+                        code[target] = piv_op[i] * 1024 + 1
+                        size = _relax(keys, states, pos, size, target, nd)
+            w = stop_w[layer, diag]
+            if w != np.inf:
+                target = rest * per_layer + p * 8 + d
+                nd = here + w
+                if nd < dist[target]:
+                    dist[target] = nd
+                    pred[target] = s
+                    code[target] = str_op[2] * 1024 + 1
+                    size = _relax(keys, states, pos, size, target, nd)
+        # straights: k cells (two half steps each) or k diagonal segments (one lattice
+        # diagonal each), as long as the wall midpoints crossed are open
+        if diag and not diagonal_straights:
+            continue
+        if code[s] >= 0 and (code[s] >> 10 == str_op[0] or code[s] >> 10 == str_op[1]):
+            # reached by a straight (only in a collapsed graph, where straights stay in
+            # their layer): a second one is never faster than the first run on (straight
+            # times are subadditive), and programs never put two in a row
+            continue
+        dx = _DX[d]
+        dy = _DY[d]
+        for j in range(str_dst.shape[1]):
+            dst_layer = str_dst[layer, j]
+            if dst_layer < 0:
+                continue
+            qx = x
+            qy = y
+            for k in range(1, kmax + 1):
+                if diag:
+                    qx += dx
+                    qy += dy
+                    if qx < 0 or qy < 0 or qx >= gx or qy >= gy or not open_[qx * gy + qy]:
+                        break
+                else:
+                    wx = qx + dx
+                    wy = qy + dy
+                    qx = wx + dx
+                    qy = wy + dy
+                    if qx < 0 or qy < 0 or qx >= gx or qy >= gy or not open_[wx * gy + wy]:
+                        break
+                w = str_w[layer, j, diag, k]
+                if w == np.inf:
+                    continue
+                target = dst_layer * per_layer + (qx * gy + qy) * 8 + d
+                nd = here + w
+                if nd < dist[target]:
+                    dist[target] = nd
+                    pred[target] = s
+                    code[target] = str_op[diag] * 1024 + k
+                    size = _relax(keys, states, pos, size, target, nd)
+    return -1, dist, pred, code
