@@ -927,51 +927,64 @@ def _kernel_tables(model: TimingModel, profile: Profile) -> _KernelTables:
 
 def _solve_compiled(maze: Maze, model: TimingModel, profile: Profile) -> FastestPlan:
     """:func:`plan_fastest` by :func:`planner.kernel.search`; the program is read off the
-    moves that reached each state, each timed with the number its edge weighed."""
-    from planner.kernel import OPS, search
+    moves that reached each state of the best path, each timed with the number its edge
+    weighed, and the route is the cells the kernel saw the path pass."""
+    from planner.kernel import search
 
     tb = _kernel_tables(model, profile)
-    gx, gy = 2 * maze.width + 1, 2 * maze.height + 1
-    per_layer = gx * gy * 8
-    open_ = lattice_open(maze).ravel()
+    gy = 2 * maze.height + 1
+    per_layer = (2 * maze.width + 1) * gy * 8
     goals = np.array([(2 * x + 1) * gy + 2 * y + 1 for x, y in maze.goals], np.int64)
     sx, sy, sd = start_pose(maze)
     start = tb.start_layer * per_layer + (sx * gy + sy) * 8 + sd
-    best, dist, pred, code = search(
-        open_, gx, gy, goals, start, tb.layer_terminal, tb.layer_start_only, tb.t_range,
-        tb.t_op, tb.t_end, tb.n_range, tb.need, tb.turn_w, tb.turn_dst, tb.piv_op,
+    path, codes, planned, cells = search(
+        np.frombuffer(maze.horizontal, np.uint8), np.frombuffer(maze.vertical, np.uint8),
+        maze.width, maze.height, goals, start, tb.layer_terminal, tb.layer_start_only,
+        tb.t_range, tb.t_op, tb.t_end, tb.n_range, tb.need, tb.turn_w, tb.turn_dst, tb.piv_op,
         tb.piv_turn, tb.piv_w, tb.rest, tb.stop_w, tb.str_dst, tb.str_w, tb.str_op,
         tb.diagonal_straights)
-    if best < 0:
+    if not len(path):
         raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
                            f"with the {profile.name} profile")
-    path = [int(best)]
-    back = memoryview(pred)
-    while path[-1] != start:
-        path.append(back[path[-1]])
-    path.reverse()
-    codes = code[path[1:]].tolist()
-    speeds = [tb.layers[s // per_layer][1] for s in path]
+    states = path.tolist()
+    moves = _kernel_moves(model, profile)
     breakdown: list[tuple[Command, float]] = []
     straights_in_a_row = was_straight = False
-    for i, c in enumerate(codes):
-        op, k = OPS[c >> 10], c & 1023
-        if op.is_straight:
-            breakdown.append(_straight_command(model, op, speeds[i], speeds[i + 1], k))
-            straights_in_a_row = straights_in_a_row or was_straight
-            was_straight = True
-        else:
-            diag = bool(path[i] & 1)  # the heading is the state id's low three bits
-            breakdown.append((_COMMAND_OF[op], _turn_weight(model, (op,), speeds[i], diag)))
-            was_straight = False
-    return _finish(maze, model, profile, breakdown, straights_in_a_row, float(dist[best]))
+    for i, c in enumerate(codes.tolist()):
+        key = (c, states[i] // per_layer, states[i + 1] // per_layer, states[i] & 1)
+        move = moves.get(key)
+        if move is None:
+            move = moves[key] = _kernel_move(model, tb, *key)
+        breakdown.append(move)
+        straight = move[0].op.is_straight
+        straights_in_a_row = straights_in_a_row or (straight and was_straight)
+        was_straight = straight
+    route = object.__new__(Route)  # the kernel's cells follow the lattice walk: neighbours
+    object.__setattr__(route, "cells", tuple(zip(*cells.T.tolist())))
+    object.__setattr__(route, "start_heading", maze.start_heading)
+    return _finish(maze, model, profile, breakdown, straights_in_a_row, planned, route)
 
 
-_COMMAND_OF = {op: Command(op) for op in Op if not op.is_straight}
+@lru_cache(maxsize=64)
+def _kernel_moves(model: TimingModel, profile: Profile) -> dict[tuple[int, int, int, int], tuple[Command, float]]:
+    """The (command, time) of a kernel move by (code, source layer, target layer, diagonal
+    start), filled as moves are met (a plain dict: the hot path's lookup)."""
+    return {}
+
+
+def _kernel_move(model: TimingModel, tb: _KernelTables, code: int, src: int, dst: int, diag: int
+                 ) -> tuple[Command, float]:
+    from planner.kernel import OPS
+
+    op, low = OPS[code >> 10], code & 1023
+    u, v = tb.layers[src][1], tb.layers[dst][1]
+    if op.is_straight:
+        return _straight_command(model, op, u, v, low)
+    return Command(op), _turn_weight(model, (op,), u, bool(diag))
 
 
 def _finish(maze: Maze, model: TimingModel, profile: Profile, breakdown: list[tuple[Command, float]],
-            straights_in_a_row: bool, planned: float) -> FastestPlan:
+            straights_in_a_row: bool, planned: float, route: Route | None = None) -> FastestPlan:
     """The plan from the commands of a best path: straights that a tie put in a row merged
     (and the program re-timed then, as where it ends faster than the end speed); its time
     checked against the search's."""
@@ -987,5 +1000,6 @@ def _finish(maze: Maze, model: TimingModel, profile: Profile, breakdown: list[tu
             total += t
     if not math.isclose(total, planned, rel_tol=1e-9, abs_tol=1e-9):
         raise TimingModelError(f"internal: planned {planned} s but the program times {total} s")
-    return FastestPlan(_route_of_program(program, start_pose(maze), maze.start_heading),
-                       program, total, tuple(breakdown), profile.name, model.name)
+    if route is None:  # (merging straights and a final STOP leave the cells as they are)
+        route = _route_of_program(program, start_pose(maze), maze.start_heading)
+    return FastestPlan(route, program, total, tuple(breakdown), profile.name, model.name)

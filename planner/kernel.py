@@ -84,14 +84,17 @@ def _relax(keys, states, pos, size, state, key):
 
 
 @njit(cache=True, nogil=True)
-def search(open_, gx, gy, goals, start, layer_terminal, layer_start_only,
+def search(horizontal, vertical, width, height, goals, start, layer_terminal, layer_start_only,
            t_range, t_op, t_end, n_range, need, turn_w, turn_dst,
            piv_op, piv_turn, piv_w, rest, stop_w,
            str_dst, str_w, str_op, diagonal_straights):
-    """The cheapest goal state from ``start``, or -1; and dist, pred, code.
+    """The cheapest path from ``start`` to a goal state: its states, the move into each
+    (``code``, after the first), its time, and the cells it passes (x, y rows); no states
+    where there is none.
 
-    ``open_[p]``: lattice point p (x * gy + y) is open (cell centres always, wall midpoints
-    when open, posts never). ``goals``: the goal cells' centre points. Per layer L:
+    ``horizontal``, ``vertical``: the maze's wall bytes (0 open; row-major, as
+    :class:`planner.maze.Maze` keeps them). ``goals``: the goal cells' centre points
+    (x * gy + y on the lattice, gy = 2 * height + 1). Per layer L:
     ``layer_terminal[L]`` (a goal centre on an orthogonal heading ends the run there),
     ``layer_start_only[L]`` (commands only from the start state). Turn walk t (``t_range[cls *
     8 + heading]`` is the span of walks from a start of class cls: 0 centre, 1 vertical, 2
@@ -103,6 +106,17 @@ def search(open_, gx, gy, goals, start, layer_terminal, layer_start_only,
     ``stop_w[L, diag]`` into ``rest``. Straights from layer L: into layers ``str_dst[L, j]``
     (-1: none) with weight ``str_w[L, j, diagonal, k]`` for k counts (``str_op``: the op
     index of FORWARD and DIAGONAL)."""
+    gx = 2 * width + 1
+    gy = 2 * height + 1
+    open_ = np.zeros(gx * gy, np.uint8)  # the lattice: centres open, walls when open, posts never
+    for x in range(width):
+        for y in range(height):
+            open_[(2 * x + 1) * gy + 2 * y + 1] = 1
+        for y in range(height + 1):
+            open_[(2 * x + 1) * gy + 2 * y] = horizontal[y * width + x] == 0
+    for y in range(height):
+        for x in range(width + 1):
+            open_[(2 * x) * gy + 2 * y + 1] = vertical[y * (width + 1) + x] == 0
     n_layers = layer_terminal.shape[0]
     per_layer = gx * gy * 8
     n = n_layers * per_layer
@@ -133,7 +147,7 @@ def search(open_, gx, gy, goals, start, layer_terminal, layer_start_only,
         y = p - x * gy
         diag = d & 1
         if layer_terminal[layer] and not diag and goal_point[p]:
-            return s, dist, pred, code
+            return _path(s, start, dist[s], pred, code, gx, gy, t_op, need, n_range, str_op)
         if layer_start_only[layer] and s != start:
             continue
         cls = 0 if (x & 1) and (y & 1) else (1 if (x & 1) == 0 else 2)
@@ -159,7 +173,7 @@ def search(open_, gx, gy, goals, start, layer_terminal, layer_start_only,
             if nd < dist[target]:
                 dist[target] = nd
                 pred[target] = s
-                code[target] = o * 1024 + 1
+                code[target] = o * 1024 + 512 + t
                 size = _relax(keys, states, pos, size, target, nd)
         # pivots and STOP, into the rest layer
         if rest >= 0:
@@ -224,4 +238,73 @@ def search(open_, gx, gy, goals, start, layer_terminal, layer_start_only,
                     pred[target] = s
                     code[target] = str_op[diag] * 1024 + k
                     size = _relax(keys, states, pos, size, target, nd)
-    return -1, dist, pred, code
+    return _path(-1, start, np.inf, pred, code, gx, gy, t_op, need, n_range, str_op)
+
+
+@njit(cache=True, nogil=True)
+def _path(best, start, time, pred, code, gx, gy, t_op, need, n_range, str_op):
+    """The states from ``start`` to ``best``, the code of the move into each, ``time``, and
+    the cells the path passes in order (a cell once however many points of it follow)."""
+    if best < 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), time, np.zeros((0, 2), np.int64)
+    m = 0
+    s = best
+    bound = 1
+    while s != start:
+        m += 1
+        bound += 2 * (code[s] & 511) + 6
+        s = pred[s]
+    path = np.empty(m + 1, np.int64)
+    s = best
+    for i in range(m, 0, -1):
+        path[i] = s
+        s = pred[s]
+    path[0] = start
+    codes = np.empty(m, np.int64)
+    for i in range(m):
+        codes[i] = code[path[i + 1]]
+    cells = np.empty((bound, 2), np.int64)
+    per_layer = gx * gy * 8
+    p = (start % per_layer) >> 3
+    cells[0, 0] = (p // gy - 1) >> 1
+    cells[0, 1] = (p % gy - 1) >> 1
+    n_cells = 1
+    for i in range(m):
+        rem = path[i] % per_layer
+        p = rem >> 3
+        d = rem & 7
+        x = p // gy
+        y = p - x * gy
+        c = codes[i]
+        op = c >> 10
+        low = c & 1023
+        dx = _DX[d]
+        dy = _DY[d]
+        points = 0
+        if op == str_op[0] or op == str_op[1]:
+            points = low
+        elif low >= 512:
+            t = low - 512
+            points = n_range[t, 1] - n_range[t, 0]
+        for j in range(points):
+            if op == str_op[0]:  # a cell ahead
+                cx = x + 2 * (j + 1) * dx
+                cy = y + 2 * (j + 1) * dy
+            elif op == str_op[1]:  # the centre between this wall midpoint and the next
+                if x & 1:
+                    cx, cy = x, y + dy
+                else:
+                    cx, cy = x + dx, y
+                x += dx
+                y += dy
+            else:
+                cx = x + need[n_range[low - 512, 0] + j, 0]
+                cy = y + need[n_range[low - 512, 0] + j, 1]
+            if (cx & 1) and (cy & 1):
+                cell_x = (cx - 1) >> 1
+                cell_y = (cy - 1) >> 1
+                if cell_x != cells[n_cells - 1, 0] or cell_y != cells[n_cells - 1, 1]:
+                    cells[n_cells, 0] = cell_x
+                    cells[n_cells, 1] = cell_y
+                    n_cells += 1
+    return path, codes, time, cells[:n_cells]
