@@ -99,6 +99,17 @@ def _use_kernel() -> bool:
 _KERNEL: bool | None = None
 
 
+def compile_kernel() -> bool:
+    """Compile (or load from numba's disk cache) the planner's kernel now, by planning a
+    tiny maze; False where numba is not installed (the planner then uses scipy)."""
+    if not _use_kernel():
+        return False
+    from planner.timing import load_timing
+
+    plan_fastest(Maze.empty(2, 2, goals=[(1, 1)]), load_timing("kerikun-halfsize"), "diagonal")
+    return True
+
+
 @lru_cache(maxsize=64)
 def _has_diagonal(ops: frozenset[Op]) -> bool:
     """Whether a profile's commands can reach diagonal poses."""

@@ -47,7 +47,6 @@ def _sift_up(keys, states, pos, i, key, state):
 def _pop(keys, states, pos, size):
     """Remove the heap's least state; the heap's new size is ``size - 1``."""
     state = states[0]
-    pos[state] = -2  # settled
     size -= 1
     if size == 0:
         return state
@@ -72,14 +71,14 @@ def _pop(keys, states, pos, size):
 
 
 @njit(cache=True, nogil=True)
-def _relax(keys, states, pos, size, state, key):
-    """Queue ``state`` at ``key``, or move it up to ``key``; the new heap size."""
-    at = pos[state]
-    if at == -1:
+def _relax(keys, states, pos, size, state, key, queued):
+    """Queue ``state`` at ``key``, or move it up to ``key`` (``queued``: it is in the heap,
+    as every state with a finite distance is until it is settled, and a settled state is
+    never relaxed: its distance is at most the one being settled); the new heap size."""
+    if not queued:
         _sift_up(keys, states, pos, size, key, state)
         return size + 1
-    if at >= 0:
-        _sift_up(keys, states, pos, at, key, state)
+    _sift_up(keys, states, pos, pos[state], key, state)
     return size
 
 
@@ -121,18 +120,18 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
     per_layer = gx * gy * 8
     n = n_layers * per_layer
     dist = np.full(n, np.inf)
-    pred = np.empty(n, np.int64)
-    code = np.empty(n, np.int64)
-    pos = np.full(n, -1, np.int64)  # heap slot of each state; -1 never queued, -2 settled
+    pred = np.empty(n, np.int32)
+    code = np.empty(n, np.int32)
+    pos = np.empty(n, np.int32)  # heap slot of each queued state (valid where dist < inf)
     goal_point = np.zeros(gx * gy, np.uint8)
     for g in goals:
         goal_point[g] = 1
     keys = np.empty(n, np.float64)  # an indexed heap: each state queued at most once
-    states = np.empty(n, np.int64)
+    states = np.empty(n, np.int32)
     dist[start] = 0.0
     pred[start] = -1
     code[start] = -1
-    _sift_up(keys, states, pos, 0, 0.0, start)
+    _sift_up(keys, states, pos, 0, 0.0, np.int32(start))
     size = 1
     kmax = str_w.shape[3] - 1
     while size > 0:
@@ -171,10 +170,11 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
             target = turn_dst[o, layer] * per_layer + (ex * gy + ey) * 8 + t_end[t, 2]
             nd = here + w
             if nd < dist[target]:
+                queued = dist[target] < np.inf
                 dist[target] = nd
                 pred[target] = s
                 code[target] = o * 1024 + 512 + t
-                size = _relax(keys, states, pos, size, target, nd)
+                size = _relax(keys, states, pos, size, target, nd, queued)
         # pivots and STOP, into the rest layer
         if rest >= 0:
             if not diag:
@@ -185,19 +185,21 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
                     target = rest * per_layer + p * 8 + ((d + piv_turn[i]) & 7)
                     nd = here + w
                     if nd < dist[target]:
+                        queued = dist[target] < np.inf
                         dist[target] = nd
                         pred[target] = s
                         code[target] = piv_op[i] * 1024 + 1
-                        size = _relax(keys, states, pos, size, target, nd)
+                        size = _relax(keys, states, pos, size, target, nd, queued)
             w = stop_w[layer, diag]
             if w != np.inf:
                 target = rest * per_layer + p * 8 + d
                 nd = here + w
                 if nd < dist[target]:
+                    queued = dist[target] < np.inf
                     dist[target] = nd
                     pred[target] = s
                     code[target] = str_op[2] * 1024 + 1
-                    size = _relax(keys, states, pos, size, target, nd)
+                    size = _relax(keys, states, pos, size, target, nd, queued)
         # straights: k cells (two half steps each) or k diagonal segments (one lattice
         # diagonal each), as long as the wall midpoints crossed are open
         if diag and not diagonal_straights:
@@ -234,10 +236,11 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
                 target = dst_layer * per_layer + (qx * gy + qy) * 8 + d
                 nd = here + w
                 if nd < dist[target]:
+                    queued = dist[target] < np.inf
                     dist[target] = nd
                     pred[target] = s
                     code[target] = str_op[diag] * 1024 + k
-                    size = _relax(keys, states, pos, size, target, nd)
+                    size = _relax(keys, states, pos, size, target, nd, queued)
     return _path(-1, start, np.inf, pred, code, gx, gy, t_op, need, n_range, str_op)
 
 

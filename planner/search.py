@@ -17,9 +17,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
-
 from planner.errors import InvalidMazeError, NoRouteError
 from planner.maze import Cell, Heading, Maze, WallState
 from planner.route import Route
@@ -68,6 +65,9 @@ def _step_cost_array(maze: Maze, step_cost: StepCost | np.ndarray | None) -> np.
 
 
 def _search(maze: Maze, step_cost: StepCost | np.ndarray | None, turn_cost: float) -> SearchResult:
+    from scipy.sparse import csr_matrix  # here, not at import: `import planner` stays light
+    from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
+
     if not (turn_cost >= 0 and np.isfinite(turn_cost)):
         raise InvalidMazeError(f"turn cost {turn_cost} is not a finite non-negative number")
     width, height = maze.width, maze.height
