@@ -6,6 +6,14 @@ the median and max over the corpus's 16x16 and 32x32 mazes. Not a timed test: ru
 hand on a quiet machine.
 
     .venv/bin/python bench/bench_plan.py [--timing kerikun-halfsize] [--repeats 5] [--json]
+        [--baseline REV|scipy] [--clock wall|cpu]
+
+``--baseline`` times an older planner in the same run, beside the new one: ``scipy`` is this
+tree's numpy-graph-and-scipy search (``MICROMOUSE_PLANNER=scipy``), anything else a git
+revision checked out into a temporary worktree (``git worktree add --detach``, removed after)
+whose ``planner`` this script imports in a subprocess. ``--clock cpu`` measures process CPU
+time instead of wall time (on a shared machine it leaves out the time other processes hold
+the CPU).
 
 ``--compare`` also runs the shortest-versus-fastest comparison over every readable corpus
 file for each preset and profile and writes ``bench/results/compare_corpus.tsv``.
@@ -19,13 +27,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+# --planner-root: time the planner of another checkout (the baseline's worktree)
+_PLANNER_ROOT = (sys.argv[sys.argv.index("--planner-root") + 1] if "--planner-root" in sys.argv
+                 else str(ROOT))
+sys.path.insert(0, _PLANNER_ROOT)
 
 from planner.errors import NoRouteError, PlannerError  # noqa: E402
 from planner.fastest import plan_fastest  # noqa: E402
@@ -59,17 +73,60 @@ def corpus_mazes():
         yield path, maze
 
 
-def time_plan(maze, model, profile, repeats):
+PROFILES = ("pivot", "smooth", "diagonal", "kerikun-fast")
+
+
+def time_plan(maze, model, profile, repeats, clock=time.perf_counter):
     try:
         plan_fastest(maze, model, profile)
     except NoRouteError:
         return None
     runs = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         plan_fastest(maze, model, profile)
-        runs.append(time.perf_counter() - start)
+        runs.append(clock() - start)
     return statistics.median(runs)
+
+
+def measure(timing: str, repeats: int, clock_name: str) -> dict:
+    """Median and max over the corpus mazes of each profile and size (ms)."""
+    model = load_timing(timing)
+    clock = time.process_time if clock_name == "cpu" else time.perf_counter
+    mazes = list(corpus_mazes())
+    results = {}
+    for profile in PROFILES:
+        for size in ((16, 16), (32, 32)):
+            times = [t for _, m in mazes if m.size == size
+                     for t in [time_plan(m, model, profile, repeats, clock)] if t is not None]
+            key = f"{profile} {size[0]}x{size[1]}"
+            results[key] = {"mazes": len(times),
+                            "median_ms": round(1000 * statistics.median(times), 3) if times else None,
+                            "max_ms": round(1000 * max(times), 3) if times else None}
+    return results
+
+
+def measure_baseline(baseline: str, timing: str, repeats: int, clock_name: str) -> dict:
+    """:func:`measure` for the baseline planner, in a subprocess (see the module doc)."""
+    command = [sys.executable, str(Path(__file__).resolve()), "--measure-only", "--timing", timing,
+               "--repeats", str(repeats), "--clock", clock_name]
+    env = dict(os.environ)
+    if baseline == "scipy":
+        env["MICROMOUSE_PLANNER"] = "scipy"
+        out = subprocess.run(command, env=env, capture_output=True, text=True, check=True).stdout
+        return json.loads(out)
+    with tempfile.TemporaryDirectory(prefix="bench-plan-baseline-") as folder:
+        tree = Path(folder) / "tree"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "--quiet", str(tree),
+                        baseline], check=True)
+        try:
+            env["MICROMOUSE_PLANNER"] = "scipy"  # (a revision from before the kernel ignores it)
+            out = subprocess.run(command + ["--planner-root", str(tree)], env=env,
+                                 capture_output=True, text=True, check=True).stdout
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)],
+                           check=False)
+    return json.loads(out)
 
 
 def parity_rows():
@@ -132,21 +189,22 @@ def main() -> int:
     parser.add_argument("--compare", action="store_true",
                         help="also summarise micromouse compare over the corpus per preset and profile")
     parser.add_argument("--tsv", default=str(ROOT / "bench" / "results" / "kerikun_parity.tsv"))
+    parser.add_argument("--baseline", metavar="REV",
+                        help="also time this planner: 'scipy' or a git revision (see above)")
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall")
+    parser.add_argument("--measure-only", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--planner-root", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if not CORPUS.is_dir():
         print(f"corpus not found at {CORPUS}", file=sys.stderr)
         return 2
+    if args.measure_only:
+        print(json.dumps(measure(args.timing, args.repeats, args.clock)))
+        return 0
     model = load_timing(args.timing)
-    mazes = list(corpus_mazes())
-    results = {}
-    for profile in ("pivot", "smooth", "diagonal"):
-        for size in ((16, 16), (32, 32)):
-            times = [t for _, m in mazes if m.size == size
-                     for t in [time_plan(m, model, profile, args.repeats)] if t is not None]
-            key = f"{profile} {size[0]}x{size[1]}"
-            results[key] = {"mazes": len(times),
-                            "median_ms": round(1000 * statistics.median(times), 3) if times else None,
-                            "max_ms": round(1000 * max(times), 3) if times else None}
+    old = (measure_baseline(args.baseline, args.timing, args.repeats, args.clock)
+           if args.baseline else None)
+    results = measure(args.timing, args.repeats, args.clock)
     rows = parity_rows() if KERIKUN.is_dir() else []
     if rows:
         columns = list(rows[0])
@@ -157,12 +215,18 @@ def main() -> int:
     parity = [r for r in rows if r["reference_ms"] is not None]
     compared = compare_corpus(ROOT / "bench" / "results" / "compare_corpus.tsv") if args.compare else []
     if args.json:
-        print(json.dumps({"timing": model.name, "plan_time": results, "parity": parity,
-                          "compare": compared}, indent=2))
+        print(json.dumps({"timing": model.name, "clock": args.clock, "plan_time": results,
+                          "baseline": args.baseline, "baseline_plan_time": old,
+                          "parity": parity, "compare": compared}, indent=2))
         return 0
-    print(f"planning time, timing {model.name} (plan_fastest end to end, median of {args.repeats})")
+    print(f"planning time, timing {model.name} (plan_fastest end to end, median of {args.repeats} "
+          f"runs per maze, {args.clock} clock)" + (f"; old = {args.baseline}" if old else ""))
     for key, r in results.items():
-        print(f"  {key:18s} {r['mazes']:4d} mazes  median {r['median_ms']} ms  max {r['max_ms']} ms")
+        line = f"  {key:22s} {r['mazes']:4d} mazes  median {r['median_ms']} ms  max {r['max_ms']} ms"
+        if old and key in old:
+            o = old[key]
+            line += f"   (old median {o['median_ms']} ms  max {o['max_ms']} ms)"
+        print(line)
     if parity:
         print(f"kerikun parity ({args.tsv}):")
         print(f"  {'maze':20s} {'reference':>9s} {'lib moves':>9s} {'diagonal':>9s} {'unrounded':>10s}")
