@@ -23,6 +23,8 @@ from planner.commands import Op
 OPS = tuple(Op)
 """Op by index, as ``code`` stores it."""
 
+_PAD = 3  # closed lattice points round the maze: no walk reaches further out
+
 _DX = np.array([0, 1, 1, 1, 0, -1, -1, -1], np.int64)
 _DY = np.array([1, 1, 0, -1, -1, -1, 0, 1], np.int64)
 
@@ -107,15 +109,24 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
     index of FORWARD and DIAGONAL)."""
     gx = 2 * width + 1
     gy = 2 * height + 1
-    open_ = np.zeros(gx * gy, np.uint8)  # the lattice: centres open, walls when open, posts never
+    # the lattice, padded by _PAD closed points all round so that no walk needs a bounds
+    # check: centres open, walls when open, posts never
+    py = gy + 2 * _PAD
+    open_ = np.zeros((gx + 2 * _PAD) * py, np.uint8)
     for x in range(width):
         for y in range(height):
-            open_[(2 * x + 1) * gy + 2 * y + 1] = 1
+            open_[(2 * x + 1 + _PAD) * py + 2 * y + 1 + _PAD] = 1
         for y in range(height + 1):
-            open_[(2 * x + 1) * gy + 2 * y] = horizontal[y * width + x] == 0
+            open_[(2 * x + 1 + _PAD) * py + 2 * y + _PAD] = horizontal[y * width + x] == 0
     for y in range(height):
         for x in range(width + 1):
-            open_[(2 * x) * gy + 2 * y + 1] = vertical[y * (width + 1) + x] == 0
+            open_[(2 * x + _PAD) * py + 2 * y + 1 + _PAD] = vertical[y * (width + 1) + x] == 0
+    need_at = np.empty(need.shape[0], np.int64)  # flat padded offsets of the needed points
+    for i in range(need.shape[0]):
+        need_at[i] = need[i, 0] * py + need[i, 1]
+    end_at = np.empty(t_end.shape[0], np.int64)  # flat unpadded offsets of the walks' ends
+    for t in range(t_end.shape[0]):
+        end_at[t] = t_end[t, 0] * gy + t_end[t, 1]
     n_layers = layer_terminal.shape[0]
     per_layer = gx * gy * 8
     n = n_layers * per_layer
@@ -144,6 +155,7 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
         d = rem & 7
         x = p // gy
         y = p - x * gy
+        q = (x + _PAD) * py + y + _PAD  # the padded point
         diag = d & 1
         if layer_terminal[layer] and not diag and goal_point[p]:
             return _path(s, start, dist[s], pred, code, gx, gy, t_op, need, n_range, str_op)
@@ -158,16 +170,12 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
                 continue
             ok = True
             for i in range(n_range[t, 0], n_range[t, 1]):
-                qx = x + need[i, 0]
-                qy = y + need[i, 1]
-                if qx < 0 or qy < 0 or qx >= gx or qy >= gy or not open_[qx * gy + qy]:
+                if not open_[q + need_at[i]]:
                     ok = False
                     break
             if not ok:
                 continue
-            ex = x + t_end[t, 0]
-            ey = y + t_end[t, 1]
-            target = turn_dst[o, layer] * per_layer + (ex * gy + ey) * 8 + t_end[t, 2]
+            target = turn_dst[o, layer] * per_layer + (p + end_at[t]) * 8 + t_end[t, 2]
             nd = here + w
             if nd < dist[target]:
                 queued = dist[target] < np.inf
@@ -209,31 +217,30 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
             # their layer): a second one is never faster than the first run on (straight
             # times are subadditive), and programs never put two in a row
             continue
-        dx = _DX[d]
-        dy = _DY[d]
+        step_q = _DX[d] * py + _DY[d]  # one lattice step ahead, padded and not
+        step_p = _DX[d] * gy + _DY[d]
         for j in range(str_dst.shape[1]):
             dst_layer = str_dst[layer, j]
             if dst_layer < 0:
                 continue
-            qx = x
-            qy = y
+            at_q = q
+            at_p = p
             for k in range(1, kmax + 1):
-                if diag:
-                    qx += dx
-                    qy += dy
-                    if qx < 0 or qy < 0 or qx >= gx or qy >= gy or not open_[qx * gy + qy]:
+                if diag:  # to the next wall midpoint
+                    at_q += step_q
+                    at_p += step_p
+                    if not open_[at_q]:
                         break
-                else:
-                    wx = qx + dx
-                    wy = qy + dy
-                    qx = wx + dx
-                    qy = wy + dy
-                    if qx < 0 or qy < 0 or qx >= gx or qy >= gy or not open_[wx * gy + wy]:
+                else:  # across the wall ahead to the next centre (not off the lattice
+                    # through a gap in the outer boundary: the padding is closed)
+                    if not open_[at_q + step_q] or not open_[at_q + 2 * step_q]:
                         break
+                    at_q += 2 * step_q
+                    at_p += 2 * step_p
                 w = str_w[layer, j, diag, k]
                 if w == np.inf:
                     continue
-                target = dst_layer * per_layer + (qx * gy + qy) * 8 + d
+                target = dst_layer * per_layer + at_p * 8 + d
                 nd = here + w
                 if nd < dist[target]:
                     queued = dist[target] < np.inf

@@ -503,3 +503,38 @@ def test_turns_of_a_diagonal_route_are_its_turning_commands():
     assert outcome.as_json("m")["turns"] == 2 and outcome.as_json("m")["turn_degrees"] == 90
     best = plan_fastest(Maze.empty(32, 32, goals=[(31, 31)]), load_timing("kerikun-halfsize"), "diagonal")
     assert (best.turns, best.turn_degrees) == (2, 90)
+
+
+# --------------------------------------------------------------------------- the two searches
+
+def _scipy_plan(maze, model, profile):
+    from planner import fastest
+
+    profile = get_profile(profile)
+    return fastest._build_graph(maze.known(), model, profile).solve()
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("profile", (*PROFILES, "kerikun-fast"))
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maze=small_mazes())
+def test_compiled_search_equals_the_scipy_graph(preset, profile, maze):
+    """The numba kernel (the default) and the numpy graph searched by scipy (the fallback
+    where numba is missing) find the same least time, or both no route."""
+    from planner import fastest
+
+    if not fastest._use_kernel():
+        pytest.skip("numba is not installed")
+    model = load_timing(preset)
+    try:
+        expected = _scipy_plan(maze, model, profile)
+    except NoRouteError:
+        with pytest.raises(NoRouteError):
+            plan_fastest(maze, model, profile)
+        return
+    plan = plan_fastest(maze, model, profile)
+    assert plan.time_s == pytest.approx(expected.time_s, abs=1e-9)
+    assert time_program(plan.program, model).time_s == plan.time_s
+    points, _ = trace(plan.program, maze.known())
+    from planner.fastest import route_of
+    assert route_of(points, maze.start_heading) == plan.route

@@ -233,3 +233,28 @@ def test_no_v90_bounce_beats_the_library_model(corpus):
     if not path.is_file():
         pytest.skip(f"{path} not found")
     assert _assert_library_optimum(load_maze(path), path.stem) == 7270.0
+
+
+@pytest.mark.parametrize("preset,profile", [("kerikun-halfsize", "diagonal"), ("kerikun-halfsize", "pivot"),
+                                            ("stuart", "smooth"), ("classic", "diagonal")])
+def test_compiled_and_scipy_searches_agree_on_every_kerikun_maze(kerikun_dir, preset, profile):
+    from planner import fastest
+    from planner.formats import load_maze
+    from planner.profiles import get_profile
+
+    if not fastest._use_kernel():
+        pytest.skip("numba is not installed")
+    model = load_timing(preset)
+    for path in sorted(kerikun_dir.glob("*.maze")):
+        maze = load_maze(path).known()
+        try:
+            expected = fastest._build_graph(maze, model, get_profile(profile)).solve().time_s
+        except NoRouteError:
+            expected = None
+        try:
+            found = plan_fastest(maze, model, profile).time_s
+        except NoRouteError:
+            found = None
+        assert (found is None) == (expected is None), path.stem
+        if found is not None:
+            assert found == pytest.approx(expected, abs=1e-9), path.stem
