@@ -14,8 +14,12 @@ pivots (kerikun11's model), the speed layers collapse into one: stopping can onl
 time there, and a straight split in two is never faster than the whole one. As some
 fastest program never runs two straights in a row, straights are only added from states
 another command (or the start) enters to states another command leaves (or goals).
-The graph is built with numpy and searched with scipy's C Dijkstra; ``tests/test_fastest``
-proves it exact against a brute force over programs on small mazes.
+The search is :mod:`planner.kernel`, compiled with numba: Dijkstra over this graph without
+building it (each settled state generates its commands from maze-independent tables cached
+per model and profile). Where numba is missing, or ``MICROMOUSE_PLANNER=scipy``, the graph
+is built with numpy and searched with scipy's C Dijkstra (:func:`_build_graph`).
+``tests/test_fastest`` proves the planner exact against a brute force over programs on small
+mazes, and the two searches equal.
 """
 
 from __future__ import annotations
