@@ -14,6 +14,11 @@ PROFILES = tuple(_PLANNER_PROFILES)  # the names; planner.profiles is import-lig
 TIMING_PRESETS = "stuart, kerikun-halfsize, classic"
 
 
+def plain(doc: str | None) -> str | None:
+    """A docstring as help text: reST literals (``x``) shown as plain x."""
+    return None if doc is None else doc.replace("``", "")
+
+
 def add_json_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object on stdout (errors too, as {\"error\": ...})")

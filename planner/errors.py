@@ -39,6 +39,10 @@ class MazeFormatError(PlannerError, ValueError):
 class MazeFileError(PlannerError, OSError):
     """A maze path that cannot be opened at all: missing, a directory, unreadable, too large."""
 
+    def __init__(self, message: str, *, path: str | None = None) -> None:
+        super().__init__(message)
+        self.path = path
+
 
 class InvalidMazeError(PlannerError, ValueError):
     """Arguments that do not describe a maze (bad size, cell outside the grid, ...)."""

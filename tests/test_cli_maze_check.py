@@ -88,7 +88,7 @@ def test_json_lists_every_file(files, capsys) -> None:
     out, err = capsys.readouterr()
     result = json.loads(out)
     clean, blank, missing = result["files"]
-    assert result["summary"] == {"files": 3, "clean": 1, "with_problems": 1, "unreadable": 1,
+    assert result["summary"] == {"checked": 3, "clean": 1, "with_problems": 1, "unreadable": 1,
                                  "allowed": []}
     assert clean == {"maze": str(files["clean"]), "ok": True, "format": "text",
                      "size": [4, 4], "start": [0, 0], "heading": "N",

@@ -9,16 +9,17 @@ named with the reason), 2 when a file cannot be read (reported on stderr and ski
 from __future__ import annotations
 
 import argparse
+
 import os
 import sys
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("compare", help="shortest versus fastest route over many mazes",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("mazes", metavar="MAZE", nargs="+", help="maze files")
     add_timing_argument(parser, default="stuart")
     add_profile_argument(parser, default="pivot")

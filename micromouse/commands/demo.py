@@ -7,17 +7,18 @@ prints both side by side and writes a picture of them. No hardware involved.
 from __future__ import annotations
 
 import argparse
+
 import os
 from pathlib import Path
 
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
 
 BUNDLED_MAZE = Path(__file__).resolve().parents[2] / "mazes" / "headline.txt"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("demo", help="check and plan the bundled maze, draw the routes",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("--maze", default=str(BUNDLED_MAZE), metavar="FILE",
                         help="maze file (default: the bundled headline maze)")
     add_timing_argument(parser, default="stuart")

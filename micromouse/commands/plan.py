@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
 from planner.plan import PLANNERS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("plan", help="plan a route from start to goal",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("maze", metavar="MAZE", help="maze file (text grid, .maz or .num)")
     parser.add_argument("--planner", choices=PLANNERS, default="bfs",
                         help="bfs (fewest moves), dijkstra (with --turn-cost) or fastest "

@@ -133,26 +133,26 @@ def read_maze_file(path: str | os.PathLike[str]) -> ParsedMaze:
     try:
         info = os.stat(name)
         if stat.S_ISDIR(info.st_mode):
-            raise MazeFileError(f"{name}: is a directory, not a maze file")
+            raise MazeFileError(f"{name}: is a directory, not a maze file", path=name)
         if not stat.S_ISREG(info.st_mode):
-            raise MazeFileError(f"{name}: not a regular file")
+            raise MazeFileError(f"{name}: not a regular file", path=name)
         if info.st_size > MAX_FILE_BYTES:
-            raise MazeFileError(f"{name}: {info.st_size} bytes is too large for a maze file "
+            raise MazeFileError(path=name, message=f"{name}: {info.st_size} bytes is too large for a maze file "
                                 f"(the limit is {MAX_FILE_BYTES} bytes)")
         with open(name, "rb") as file:
             data = file.read(MAX_FILE_BYTES + 1)
     except MazeFileError:
         raise
     except FileNotFoundError:
-        raise MazeFileError(f"{name}: no such file") from None
+        raise MazeFileError(f"{name}: no such file", path=name) from None
     except IsADirectoryError:
-        raise MazeFileError(f"{name}: is a directory, not a maze file") from None
+        raise MazeFileError(f"{name}: is a directory, not a maze file", path=name) from None
     except PermissionError:
-        raise MazeFileError(f"{name}: permission denied") from None
+        raise MazeFileError(f"{name}: permission denied", path=name) from None
     except OSError as error:
-        raise MazeFileError(f"{name}: cannot read: {error.strerror or error}") from None
+        raise MazeFileError(f"{name}: cannot read: {error.strerror or error}", path=name) from None
     if len(data) > MAX_FILE_BYTES:
-        raise MazeFileError(f"{name}: too large for a maze file (the limit is "
+        raise MazeFileError(path=name, message=f"{name}: too large for a maze file (the limit is "
                             f"{MAX_FILE_BYTES} bytes)")
     return parse_maze(data, path=name)
 
@@ -206,4 +206,4 @@ def save_maze(maze: Maze, path: str | os.PathLike[str], fmt: str | None = None) 
         os.replace(partial, target)
     except OSError as error:
         partial.unlink(missing_ok=True)
-        raise MazeFileError(f"{name}: cannot write: {error.strerror or error}") from None
+        raise MazeFileError(f"{name}: cannot write: {error.strerror or error}", path=name) from None

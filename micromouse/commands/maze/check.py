@@ -9,6 +9,8 @@ but do not make the exit status 1 (e.g. --allow post-without-wall for an older c
 from __future__ import annotations
 
 import argparse
+
+from micromouse.options import plain
 import sys
 from typing import TYPE_CHECKING
 
@@ -21,7 +23,7 @@ if TYPE_CHECKING:
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("check", help="check maze files against the contest rules",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("files", metavar="FILE", nargs="+",
                         help="maze file: ASCII grid, binary .maz or mms .num (sniffed)")
     parser.add_argument("--allow", metavar="CODE", action="append", default=[],
@@ -74,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     allowed = frozenset(args.allow)
     unreadable = sum(report.error is not None for report in reports)
     with_problems = sum(report.error is None and failing(report, allowed) for report in reports)
-    summary = {"files": len(reports), "clean": len(reports) - unreadable - with_problems,
+    summary = {"checked": len(reports), "clean": len(reports) - unreadable - with_problems,
                "with_problems": with_problems, "unreadable": unreadable,
                "allowed": sorted(allowed)}
     if args.json:
@@ -89,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         for report in reports:
             if report.parsed is not None:
                 print("\n".join(describe(report, allowed)))
-        print(f"{summary['files']} files: {summary['clean']} clean, {with_problems} with "
+        print(f"{summary['checked']} files: {summary['clean']} clean, {with_problems} with "
               f"problems, {unreadable} unreadable")
     if unreadable:
         return EXIT_USER_ERROR

@@ -9,8 +9,11 @@ comes from the suffix (``.txt``/``.maze``/``.map`` text, ``.maz`` binary, ``.num
 from __future__ import annotations
 
 import argparse
+
 import re
 import sys
+
+from micromouse.options import plain
 
 KINDS = ("perfect", "braid", "partial-braid", "labyrinth")   # planner.generate.MAZE_KINDS
 FORMATS = ("text", "maz", "num")
@@ -50,7 +53,7 @@ def parse_fraction(text: str) -> float:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("generate", help="generate a maze from a seed", description=__doc__)
+    parser = sub.add_parser("generate", help="generate a maze from a seed", description=plain(__doc__))
     parser.add_argument("--kind", choices=KINDS, default="perfect",
                         help="perfect: a spanning tree; braid: no dead ends; partial-braid: "
                              "a fraction of dead ends removed; labyrinth: one path, no branches "

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import add_profile_argument, add_timing_argument
+from micromouse.options import add_profile_argument, add_timing_argument, plain
 from planner.plan import PLANNERS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("show", help="draw a maze in the terminal or as a PNG",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("maze", metavar="MAZE", help="maze file (text grid, .maz or .num)")
     parser.add_argument("--route", nargs="?", const="bfs", choices=PLANNERS,
                         help="draw the route of this planner (default: bfs)")
