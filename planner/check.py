@@ -131,7 +131,9 @@ class CheckReport:
     def ok(self) -> bool:
         return self.error is None and not self.problems
 
-    def to_json(self) -> dict[str, object]:
+    def to_json(self, allowed: frozenset[str] = frozenset()) -> dict[str, object]:
+        """The report in the JSON vocabulary; each problem says whether its code is ``allowed``
+        (relaxed by the user, so it does not fail the check)."""
         if self.parsed is None:
             return {"maze": self.path, "ok": False, "error": self.error}
         maze = self.parsed.maze
@@ -139,7 +141,7 @@ class CheckReport:
                 "size": [maze.width, maze.height], "start": list(maze.start),
                 "heading": maze.start_heading.letter,
                 "goals": [list(g) for g in sorted(maze.goals)],
-                "problems": [p.to_json() for p in self.problems],
+                "problems": [{**p.to_json(), "allowed": p.code in allowed} for p in self.problems],
                 "notes": list(self.parsed.notes)}
 
 

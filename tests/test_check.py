@@ -96,7 +96,7 @@ def test_report_json_and_ok() -> None:
     assert doc["size"] == [4, 4] and doc["format"] == "text" and doc["heading"] == "N"
     assert doc["goals"] == [[1, 1], [1, 2], [2, 1], [2, 2]] and doc["problems"] == []
     broken = CheckReport("x", error="x: empty file")
-    assert not broken.ok and broken.to_json() == {"path": "x", "ok": False,
+    assert not broken.ok and broken.to_json() == {"maze": "x", "ok": False,
                                                   "error": "x: empty file"}
 
 

@@ -80,13 +80,7 @@ def run(args: argparse.Namespace) -> int:
                "with_problems": with_problems, "unreadable": unreadable,
                "allowed": sorted(allowed)}
     if args.json:
-        files = []
-        for report in reports:
-            entry = report.to_json()
-            for problem in entry.get("problems", []):
-                problem["allowed"] = problem["code"] in allowed
-            files.append(entry)
-        print_json({"files": files, "summary": summary})
+        print_json({"files": [report.to_json(allowed) for report in reports], "summary": summary})
     else:
         for report in reports:
             if report.parsed is not None:
