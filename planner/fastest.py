@@ -965,15 +965,19 @@ def _solve_compiled(maze: Maze, model: TimingModel, profile: Profile) -> Fastest
     moves = _kernel_moves(model, profile)
     breakdown: list[tuple[Command, float]] = []
     straights_in_a_row = was_straight = False
+    layer = states[0] // per_layer
     for i, c in enumerate(codes.tolist()):
-        key = (c, states[i] // per_layer, states[i + 1] // per_layer, states[i] & 1)
+        after = states[i + 1] // per_layer
+        key = (c, layer, after, states[i] & 1)
         move = moves.get(key)
         if move is None:
-            move = moves[key] = _kernel_move(model, tb, *key)
-        breakdown.append(move)
-        straight = move[0].op.is_straight
-        straights_in_a_row = straights_in_a_row or (straight and was_straight)
-        was_straight = straight
+            pair = _kernel_move(model, tb, *key)
+            move = moves[key] = (pair, pair[0].op.is_straight)
+        breakdown.append(move[0])
+        if move[1]:
+            straights_in_a_row = straights_in_a_row or was_straight
+        was_straight = move[1]
+        layer = after
     route = object.__new__(Route)  # the kernel's cells follow the lattice walk: neighbours
     object.__setattr__(route, "cells", tuple(zip(*cells.T.tolist())))
     object.__setattr__(route, "start_heading", maze.start_heading)
@@ -981,9 +985,11 @@ def _solve_compiled(maze: Maze, model: TimingModel, profile: Profile) -> Fastest
 
 
 @lru_cache(maxsize=64)
-def _kernel_moves(model: TimingModel, profile: Profile) -> dict[tuple[int, int, int, int], tuple[Command, float]]:
-    """The (command, time) of a kernel move by (code, source layer, target layer, diagonal
-    start), filled as moves are met (a plain dict: the hot path's lookup)."""
+def _kernel_moves(model: TimingModel, profile: Profile
+                  ) -> dict[tuple[int, int, int, int], tuple[tuple[Command, float], bool]]:
+    """The (command, time) of a kernel move, and whether it is a straight, by (code, source
+    layer, target layer, diagonal start); filled as moves are met (a plain dict: the hot
+    path's lookup)."""
     return {}
 
 
