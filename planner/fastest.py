@@ -93,7 +93,9 @@ def _use_kernel() -> bool:
             return False
         try:
             import planner.kernel  # noqa: F401  (numba: about a second, once per process)
-        except ImportError:
+        except (ImportError, RuntimeError, OSError):
+            # no numba, or no writable place for its cache (numba refuses cache=True then):
+            # the scipy search gives the same plans, only slower
             _KERNEL = False
         else:
             _KERNEL = True
