@@ -33,7 +33,7 @@ _DY = np.array([1, 1, 0, -1, -1, -1, 0, 1], np.int64)
 def _sift_up(keys, states, pos, i, key, state):
     """Put ``state`` with ``key`` at heap slot ``i`` or above (keys only ever fall)."""
     while i > 0:
-        parent = (i - 1) >> 1
+        parent = (i - 1) >> 2
         if keys[parent] <= key:
             break
         keys[i] = keys[parent]
@@ -55,12 +55,16 @@ def _pop(keys, states, pos, size):
     last_k, last_s = keys[size], states[size]
     i = 0
     while True:
-        child = 2 * i + 1
-        if child >= size:
+        first = 4 * i + 1  # a 4-ary heap: half the levels of a binary one
+        if first >= size:
             break
-        if child + 1 < size and keys[child + 1] < keys[child]:
-            child += 1
-        if keys[child] >= last_k:
+        child = first
+        least = keys[first]
+        for other in range(first + 1, min(first + 4, size)):
+            if keys[other] < least:
+                child = other
+                least = keys[other]
+        if least >= last_k:
             break
         keys[i] = keys[child]
         states[i] = states[child]
