@@ -77,7 +77,8 @@ def encode_motions(motions: Iterable[Motion]) -> bytes:
 
 
 def split_commands(data: bytes) -> list[bytes]:
-    """Cut opcode bytes into one ``bytes`` per command (raises OpcodeError on a bad code)."""
+    """Cut opcode bytes into one ``bytes`` per command (raises OpcodeError on a bad code,
+    a truncated command, or an extended F/D whose count is 0)."""
     out, i = [], 0
     while i < len(data):
         size = LENGTH.get(data[i])
@@ -85,6 +86,8 @@ def split_commands(data: bytes) -> list[bytes]:
             raise OpcodeError(f"byte {i}: invalid opcode 0x{data[i]:02x}")
         if i + size > len(data):
             raise OpcodeError(f"byte {i}: opcode 0x{data[i]:02x} needs {size} bytes")
+        if size == _EXTENDED.size and data[i + 1] == 0:
+            raise OpcodeError(f"byte {i}: extended opcode 0x{data[i]:02x} with count 0")
         out.append(bytes(data[i:i + size]))
         i += size
     return out

@@ -6,7 +6,7 @@ import pytest
 from link_harness import Wire, split_frames
 from protocol import messages as M
 from protocol.definitions import ERROR_CODES, STATES, VERSION
-from protocol.errors import ProtocolError, ResumeError, VersionMismatchError
+from protocol.errors import OpcodeError, ProtocolError, ResumeError, VersionMismatchError
 from protocol.frames import crc32, encode_frame
 from protocol.link import (Connected, Executed, HostLink, LinkConfig, McuConfig, McuError, McuLink,
                            LinkLost, LinkRestored, McuReset, ProgramStored, RunFinished, RunLost,
@@ -498,3 +498,14 @@ def test_mcu_left_in_an_older_session_by_a_stale_hello_is_noticed():
     wire.host.stream(commands(5)[3:])
     assert_exactly_once(wire, 5)
     assert any(isinstance(e, SessionLost) and "another session" in e.reason for e in wire.events)
+
+
+def test_stream_refuses_an_item_holding_two_commands():
+    # issue 8: stream([b"\x05\x80"]) took F5 and L as one index; the host then counted 5
+    # commands executed when the MCU had 6 to run, and the last one was never executed.
+    host = HostLink(CFG)
+    for bad in (b"\x05\x80", b"", b"\x00", b"\xf0\x03", bytes([0xF0, 0, 0, 0]), "F5"):
+        with pytest.raises(OpcodeError):
+            host.stream([Motion("F", 1), bad])
+    assert host.queued_index == 0 and host.pending == 0          # nothing half-queued
+    assert host.stream([b"\x05", Motion("L"), bytes([0xF0, 70, 0, 0])]) == range(0, 3)

@@ -1,0 +1,127 @@
+"""What the host reports to its application: one frozen dataclass per event, and ``Event``,
+their union. ``HostLink.feed`` and ``HostLink.poll`` return lists of ``Event``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Union
+
+from protocol import messages as M
+
+@dataclass(frozen=True, slots=True)
+class Connected:
+    identify: object
+    resumed: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Executed:
+    """Stream commands ``first .. end - 1`` ran (the MCU said so)."""
+
+    first: int
+    end: int
+
+
+@dataclass(frozen=True, slots=True)
+class TelemetryReceived:
+    telemetry: object
+
+
+@dataclass(frozen=True, slots=True)
+class McuReset:
+    boot_count: int
+
+
+@dataclass(frozen=True, slots=True)
+class SessionLost:
+    """The MCU ended the session without a reset (e.g. it stopped because the host was silent)."""
+
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class Stopped:
+    stop_id: int
+    executed: int
+    discarded: int
+
+
+@dataclass(frozen=True, slots=True)
+class ProgramStored:
+    length: int
+    crc: int
+
+
+@dataclass(frozen=True, slots=True)
+class LinkLost:
+    """Nothing valid has come from the MCU for ``silent_for`` seconds (``link_lost_misses``
+    heartbeat intervals). The host keeps trying; LinkRestored follows when frames come back."""
+
+    silent_for: float
+
+
+@dataclass(frozen=True, slots=True)
+class LinkRestored:
+    """Valid frames arrive again after LinkLost; reset or resume handling carries on from here."""
+
+    silent_for: float
+
+
+@dataclass(frozen=True, slots=True)
+class RunStarted:
+    """The MCU reported the program of run request ``request`` running."""
+
+    request: int
+    program_crc: int
+
+
+@dataclass(frozen=True, slots=True)
+class RunFinished:
+    request: int
+    program_crc: int
+
+
+@dataclass(frozen=True, slots=True)
+class RunLost:
+    """Run request ``request`` will not complete and the host will not send it again: the MCU
+    reset (``stage`` "acked": accepted but not seen running; "running": stopped part way), or
+    the session changed before its ack ("unacked": it may or may not have started). Whether to
+    run again is the application's call: a mouse that rebooted mid-run never restarts by itself."""
+
+    request: int
+    program_crc: int
+    stage: str
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class RunFailed:
+    """The MCU refused run request ``request`` (``error``: no_program, busy ...)."""
+
+    request: int
+    program_crc: int
+    error: str
+
+
+@dataclass(frozen=True, slots=True)
+class UploadRestarted:
+    """An unfinished upload died with the session (reset, lost session): the host is sending it
+    again from ``upload_begin``. The MCU's stored program is unchanged until the new commit."""
+
+    length: int
+    crc: int
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class McuError:
+    code: int
+    name: str
+    ref_msg: int
+    detail: int
+
+
+
+Event = Union[Connected, Executed, TelemetryReceived, McuReset, SessionLost, Stopped, ProgramStored,
+              LinkLost, LinkRestored, RunStarted, RunFinished, RunLost, RunFailed, UploadRestarted,
+              McuError]

@@ -1,0 +1,646 @@
+"""The host's half of the link: :class:`HostLink`, a pure state machine.
+
+No threads, sockets or clocks: every call takes ``now`` (seconds, any monotonic origin) and
+returns the bytes to put on the wire and the events (``protocol.events``) that happened.
+SPEC.md has the rules in full; in short:
+
+* Sequenced messages (stream, upload, run) carry ``seq`` mod 2**seq_bits and the session; the
+  host retransmits everything in flight from the seq a nak names or after a timeout. The
+  window is bounded by the seq space, by the MCU's receive ring in bytes and by its stream
+  buffer in commands, counted from the MCU's *executed* index, so the stream buffer cannot
+  overflow even when acks are lost.
+* A command is done when the MCU reports it executed (ack, status, identify), not when acked.
+* Stream commands have absolute indices, so after a reset the host reconnects with RESUME and
+  resends from the MCU's retained executed index.
+* Stop is unsequenced and overtakes everything queued.
+* Every byte sent counts against the MCU's RX ring until a reply proves it consumed
+  (``HostLink.rx_outstanding``), so a well-behaved host cannot overflow it.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Iterable
+
+from protocol import messages as M
+from protocol.config import RESUME, LinkConfig, McuState, seq_distance as _seq_distance
+from protocol.definitions import CONSTANTS, ERROR_CODES, VERSION
+from protocol.errors import (FrameError, MessageError, OpcodeError, ProtocolTimeoutError, ResumeError,
+                             VersionMismatchError)
+from protocol.events import (Connected, Event, Executed, LinkLost, LinkRestored, McuError, McuReset,
+                             ProgramStored, RunFailed, RunFinished, RunLost, RunStarted, SessionLost,
+                             Stopped, TelemetryReceived, UploadRestarted)
+from protocol.frames import MAX_PAYLOAD, Frame, FrameDecoder, crc32, encode_frame
+from protocol.opcodes import Motion, encode_motion, split_commands
+
+_UPLOAD_PARTS = (M.UploadBegin, M.UploadChunk, M.UploadCommit)
+_ERR = ERROR_CODES
+_ERR_NAME = {v: k for k, v in ERROR_CODES.items()}
+_MS = 1000.0
+_FRAME_OVERHEAD = 11   # header 4, CRC 4, one COBS code byte (bodies under 254 bytes), two delimiters
+# room kept free in the MCU's RX ring for unsequenced frames: a stop, a hello and two pings
+_CONTROL_RESERVE = sum(len(encode_frame(M.to_frame(m, session=255))) for m in (
+    M.Stop(255), M.Hello(VERSION, 255, 255, 255), M.Ping(0xFFFFFFFF), M.Ping(0xFFFFFFFF)))
+
+
+def _one_command(command: Motion | bytes) -> bytes:
+    """The opcode bytes of one motion command, or raise OpcodeError."""
+    if isinstance(command, Motion):
+        return encode_motion(command)
+    if not isinstance(command, (bytes, bytearray)):
+        raise OpcodeError(f"a stream item is a Motion or one command's bytes, not {type(command).__name__}")
+    parts = split_commands(bytes(command))
+    if len(parts) != 1:
+        raise OpcodeError(f"stream item {bytes(command).hex()} holds {len(parts)} commands; give one per item")
+    return parts[0]
+
+
+class HostState(StrEnum):
+    """Where the host's handshake stands (a StrEnum: compares equal to its value)."""
+
+    IDLE = "idle"                 # no session: before connect, or after a stop
+    HANDSHAKING = "handshaking"   # hello sent, waiting for the identify that echoes the session
+    CONNECTED = "connected"       # in a session: sequenced frames flow
+
+
+@dataclass(slots=True)
+class _Run:
+    request: int
+    program_crc: int
+    started: bool = False
+
+
+
+
+@dataclass(slots=True)
+class _InFlight:
+    seq: int
+    message: object
+    wire: bytes
+    sent_at: float
+    commands: int
+    first_end: int                 # host byte position after the first transmission
+    retransmitted: bool = False
+    run: _Run | None = None        # the run request this frame carries
+
+
+@dataclass(frozen=True, slots=True)
+class _StreamTo:
+    end: int
+
+
+@dataclass(frozen=True, slots=True)
+class _Upload:
+    program: bytes
+
+
+
+class HostLink:
+    """The host's half: queue commands, uploads and stops; feed it bytes; poll it on a timer."""
+
+    def __init__(self, config: LinkConfig = LinkConfig(), *, first_session: int = 1) -> None:
+        self.config = config
+        self.state = HostState.IDLE
+        self.session = 0
+        self._next_session = (first_session - 1) % 255 + 1
+        self._my_sessions: set[int] = set()
+        self._resume = False
+        self.identify: object | None = None
+        self._decoder = FrameDecoder()
+        self._commands: deque[bytes] = deque()  # commands from index self._base on
+        self._base = 0
+        self.executed = 0                      # stream index of the next command to execute
+        self.sent_index = 0                    # next command index to put into a frame
+        self.queued_index = 0                  # index after the last queued command
+        self._outbox: deque[object] = deque()
+        self._inflight: deque[_InFlight] = deque()
+        self._next_seq = 0
+        self._srtt: float | None = None
+        self._rttvar = 0.0
+        self._rto = config.rto_initial
+        self._backoff = 1
+        self._last_nak: tuple[int, float] | None = None
+        self._timer_at = 0.0
+        self._hello_at = -1e18
+        self._hello_tries = 0
+        self._last_ping = -1e18
+        self._stop_id = 0
+        self._stop_pending = False
+        self._stop_sent_at = -1e18
+        self._boot_count: int | None = None
+        self._uploading: _Upload | None = None
+        # RX byte window: every byte sent counts until a reply proves the MCU consumed it (or
+        # that it was lost before the MCU's ring): see _prove and SPEC.md section 5.
+        self._tx_pos = 0                       # bytes this host has put on the wire
+        self._floor = 0                        # bytes proven consumed (or lost) by the MCU
+        self._ping_marks: dict[int, int] = {}  # ping stamp -> byte position after it
+        self._hello_marks: dict[int, int] = {}  # session -> position after its first hello
+        self._stop_marks: dict[int, int] = {}  # stop id -> position after its first stop
+        self._stamp = 0
+        self._resend = 0                       # in-flight frames from this index on await resend
+        self._probe_at = -1e18
+        self._run_requests = 0
+        self._last_rx: float | None = None     # when the last valid MCU frame arrived
+        self.link_up = True
+        self._reset_seen = False               # a reset was detected since the last identify
+        self._runs: list[_Run] = []            # runs acknowledged and not yet finished or lost
+        self.stats = {"sent_frames": 0, "retransmits": 0, "timeouts": 0, "naks": 0, "bad_frames": 0,
+                      "probes": 0}
+
+    # ---- requests -------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Start the handshake at the next poll."""
+        if self.state is HostState.IDLE:
+            self._begin_handshake(resume=False)
+
+    def stream(self, commands: Iterable[Motion | bytes]) -> range:
+        """Queue motion commands, one stream index each; returns their indices.
+
+        Each item is a :class:`Motion` or the opcode bytes of exactly ONE command: an item
+        holding two commands would take one index and make the host's count of executed
+        commands disagree with the MCU's. Anything else raises OpcodeError and queues nothing.
+        """
+        raws = [_one_command(command) for command in commands]
+        first = self.queued_index
+        self._commands.extend(raws)
+        self.queued_index += len(raws)
+        if self.queued_index > first:
+            if self._outbox and isinstance(self._outbox[-1], _StreamTo):
+                self._outbox[-1] = _StreamTo(self.queued_index)
+            else:
+                self._outbox.append(_StreamTo(self.queued_index))
+        if self.state is HostState.IDLE and self.session == 0 and self.identify is not None:
+            self._begin_handshake(resume=True)
+        return range(first, self.queued_index)
+
+    def upload(self, program: bytes) -> None:
+        """Queue a program upload (begin, chunks, commit); ProgramStored reports success."""
+        self._outbox.append(_Upload(bytes(program)))
+
+    def run(self, program_crc: int) -> int:
+        """Queue a run of the stored program; returns the request id that RunStarted,
+        RunFinished, RunFailed and RunLost name."""
+        self._run_requests += 1
+        self._outbox.append(_Run(self._run_requests, program_crc))
+        return self._run_requests
+
+    def stop(self) -> int:
+        """Stop now: overtakes everything queued; discards the commands not yet executed."""
+        self._stop_id = self._stop_id % 255 + 1
+        self._stop_pending = True
+        self._stop_sent_at = -1e18
+        return self._stop_id
+
+    @property
+    def pending(self) -> int:
+        """Commands queued but not yet reported executed."""
+        return self.queued_index - self.executed
+
+    @property
+    def rto(self) -> float:
+        return min(self._rto * self._backoff, self.config.rto_max)
+
+    @property
+    def rx_outstanding(self) -> int:
+        """Bytes sent that no reply has yet proven consumed: an upper bound on what this host
+        can have in the MCU's RX ring (and on the line towards it)."""
+        return self._tx_pos - self._floor
+
+    def _emit(self, out: bytearray, wire: bytes) -> int:
+        """Put ``wire`` on the wire after ``out``; returns the byte position after it."""
+        out += wire
+        self._tx_pos += len(wire)
+        return self._tx_pos
+
+    def _prove(self, position: int) -> None:
+        """A reply shows the MCU consumed every byte before ``position`` (its ring is FIFO)."""
+        if position > self._floor:
+            self._floor = position
+            for marks in (self._ping_marks, self._hello_marks, self._stop_marks):
+                for key in [k for k, v in marks.items() if v <= position]:
+                    del marks[key]
+
+    def _data_limit(self) -> int:
+        """Bytes sequenced frames may occupy: the advertised ring less room for control frames."""
+        rx = self.identify.rx_capacity  # type: ignore[union-attr]
+        return max(rx - _CONTROL_RESERVE, rx // 2)
+
+    def _fits(self, size: int) -> bool:
+        outstanding = self.rx_outstanding
+        return outstanding + size <= self._data_limit() or (outstanding == 0 and size <= self.identify.rx_capacity)  # type: ignore[union-attr]
+
+    # ---- the machine ----------------------------------------------------------------------
+
+    def feed(self, data: bytes, now: float) -> tuple[bytes, list[object]]:
+        events: list[object] = []
+        out = bytearray()
+        for item in self._decoder.feed(data):
+            if isinstance(item, FrameError):
+                self.stats["bad_frames"] += 1
+                continue
+            try:
+                message = M.from_frame(item)
+            except MessageError:
+                self.stats["bad_frames"] += 1
+                continue
+            if self._last_rx is not None:
+                if not self.link_up:
+                    self.link_up = True
+                    events.append(LinkRestored(now - self._last_rx))
+                self._last_rx = now
+            self._handle(item, message, now, events, out)
+        out += self._pump(now, events)
+        return bytes(out), events
+
+    def poll(self, now: float) -> tuple[bytes, list[object]]:
+        events: list[object] = []
+        return self._pump(now, events), events
+
+    def _handle(self, frame: Frame, message: object, now: float, events: list[object], out: bytearray) -> None:
+        if isinstance(message, M.Identify):
+            self._on_identify(message, now, events)
+            return
+        if isinstance(message, M.ResetNotice):
+            self._on_boot(message.boot_count, events)
+            self._note_executed(message.executed, events, retained_session=message.retained_session)
+            return
+        if isinstance(message, M.Status):
+            if message.stamp in self._ping_marks:
+                self._prove(self._ping_marks[message.stamp])
+            if message.last_stop_id in self._stop_marks:
+                self._prove(self._stop_marks[message.last_stop_id])
+            if self._boot_count is not None and message.boot_count > self._boot_count:
+                self._on_boot(message.boot_count, events)
+                return
+            if self._stop_pending and message.last_stop_id == self._stop_id:
+                self._stop_done(message.executed, events)
+            if frame.session == self.session and self.session:
+                self._runs_state(message.state, events)
+            if frame.session == 0 or frame.session != self.session:
+                # Connected, every MCU frame carries our session (FIFO line, identify last):
+                # another one means the MCU ended ours or adopted another (a stale hello).
+                if self.state is HostState.CONNECTED:
+                    self._lose_session("MCU ended the session" if frame.session == 0
+                                       else "MCU is in another session", events)
+                return
+            self._on_ack(message.ack_seq, now, events)
+            self._note_executed(message.executed, events)
+            return
+        if frame.session != self.session or self.session == 0:
+            if self.state is HostState.CONNECTED and isinstance(message, M.Nak) and (
+                    frame.session == 0 or message.code == _ERR["no_session"]):
+                self._lose_session("MCU has no session" if frame.session == 0
+                                   else "MCU is in another session", events)
+            return
+        if isinstance(message, M.Ack):
+            self._on_ack(message.ack_seq, now, events)
+            self._note_executed(message.executed, events)
+        elif isinstance(message, M.Nak):
+            self.stats["naks"] += 1
+            if message.code == _ERR["no_session"]:
+                self._lose_session("MCU has no session", events)
+            else:
+                self._on_nak(message.expected_seq, now, out)
+        elif isinstance(message, M.Telemetry):
+            if message.source == 1 and self._runs and not self._runs[0].started:
+                self._runs[0].started = True
+                events.append(RunStarted(self._runs[0].request, self._runs[0].program_crc))
+            events.append(TelemetryReceived(message))
+        elif isinstance(message, M.ProgramStored):
+            self._uploading = None
+            events.append(ProgramStored(message.length, message.crc))
+        elif isinstance(message, M.Error):
+            if message.code in (_ERR["upload_crc_mismatch"], _ERR["upload_bad_offset"],
+                                _ERR["upload_too_large"], _ERR["upload_incomplete"], _ERR["upload_not_begun"]):
+                self._uploading = None
+            if message.ref_msg == M.Run.ID and self._runs and not self._runs[-1].started:
+                run = self._runs.pop()
+                events.append(RunFailed(run.request, run.program_crc, _ERR_NAME.get(message.code, "?")))
+            events.append(McuError(message.code, _ERR_NAME.get(message.code, "?"), message.ref_msg, message.detail))
+
+    # ---- handshake, reset and resume ------------------------------------------------------
+
+    def _begin_handshake(self, *, resume: bool, events: list[object] | None = None) -> None:
+        for item in self._inflight:
+            if item.run is not None:   # it may or may not have arrived: never resent blindly
+                self._lost(events, item.run, "unacked", "session changed before the run was acknowledged")
+        self.state = HostState.HANDSHAKING
+        self.session = self._next_session
+        self._next_session = self._next_session % 255 + 1
+        self._my_sessions.add(self.session)
+        self._resume = resume
+        self._hello_at = -1e18
+        self._hello_tries = 0
+        self._inflight.clear()
+        self._resend = 0
+        self._next_seq = 0
+
+    def _on_identify(self, identify: object, now: float, events: list[object]) -> None:
+        if self.state is not HostState.HANDSHAKING:
+            return
+        if identify.version != VERSION:  # type: ignore[attr-defined]
+            raise VersionMismatchError(VERSION, identify.version)  # type: ignore[attr-defined]
+        if identify.session != self.session:  # type: ignore[attr-defined]
+            return
+        if self.session in self._hello_marks:
+            self._prove(self._hello_marks[self.session])
+        executed = identify.executed  # type: ignore[attr-defined]
+        if self._resume:
+            if identify.retained_session not in self._my_sessions:  # type: ignore[attr-defined]
+                raise ResumeError("the MCU rebooted without its retained executed count "
+                                  f"(session {identify.retained_session}); cannot tell which commands ran")  # type: ignore[attr-defined]
+            if executed < self.executed or executed > self.sent_index:
+                raise ResumeError(f"the MCU says {executed} commands ran; host knows {self.executed}..{self.sent_index}")
+        self.identify = identify
+        if self._boot_count is not None and identify.boot_count > self._boot_count:  # type: ignore[attr-defined]
+            events.append(McuReset(identify.boot_count))  # type: ignore[attr-defined]
+            self._reset_seen = True
+            self._runs_reset(events)            # a reset seen first as a lost session
+        self._boot_count = identify.boot_count  # type: ignore[attr-defined]
+        self.state = HostState.CONNECTED
+        self._note_executed(executed, events)
+        self._rewind_to_executed(events)
+        self._reset_seen = False
+        self._last_ping = now
+        self._last_rx = now                    # from here on, silence means a lost link
+        events.append(Connected(identify, self._resume))
+
+    def _rewind_to_executed(self, events: list[object]) -> None:
+        """Forget everything in flight; resend commands from the executed index on."""
+        self._inflight.clear()
+        self._resend = 0
+        self._next_seq = 0
+        self.sent_index = self.executed
+        if self.queued_index > self.sent_index and not any(isinstance(i, _StreamTo) for i in self._outbox):
+            self._outbox.appendleft(_StreamTo(self.queued_index))
+        if self._uploading is not None:   # the staged bytes died with the session: start over
+            program = self._uploading.program
+            events.append(UploadRestarted(len(program), crc32(program),
+                                          "MCU reset" if self._reset_seen else "session changed"))
+            self._outbox = deque(i for i in self._outbox if not isinstance(i, _UPLOAD_PARTS))
+            self._outbox.appendleft(self._uploading)
+            self._uploading = None
+
+    def _on_boot(self, boot_count: int, events: list[object]) -> None:
+        if self._boot_count is not None and boot_count <= self._boot_count:
+            return
+        if self._boot_count is None and self.state is not HostState.CONNECTED:
+            return
+        self._boot_count = boot_count
+        events.append(McuReset(boot_count))
+        self._reset_seen = True
+        self._runs_reset(events)
+        if self._stop_pending:
+            self._stop_done(self.executed, events)
+        if self.identify is not None:
+            self._begin_handshake(resume=True, events=events)
+
+    def _lost(self, events: list[object] | None, run: _Run, stage: str, reason: str) -> None:
+        if events is not None:
+            events.append(RunLost(run.request, run.program_crc, stage, reason))
+
+    def _runs_reset(self, events: list[object]) -> None:
+        """A reset ends every program run: report each one the host was following."""
+        for run in self._runs:
+            self._lost(events, run, "running" if run.started else "acked", "MCU reset")
+        self._runs.clear()
+
+    def _runs_state(self, state: int, events: list[object]) -> None:
+        if not self._runs:
+            return
+        run = self._runs[0]
+        if state == McuState.RUNNING and not run.started:
+            run.started = True
+            events.append(RunStarted(run.request, run.program_crc))
+        elif state != McuState.RUNNING and run.started:
+            self._runs.pop(0)
+            events.append(RunFinished(run.request, run.program_crc))
+
+    def _lose_session(self, reason: str, events: list[object]) -> None:
+        events.append(SessionLost(reason))
+        if self._stop_pending:
+            return
+        self._begin_handshake(resume=True, events=events)
+
+    def _stop_done(self, executed: int, events: list[object]) -> None:
+        self._stop_pending = False
+        self._note_executed(executed, events)
+        discarded = self.queued_index - self.executed
+        self._commands.clear()
+        self._base = self.executed
+        self.queued_index = self.sent_index = self.executed
+        self._outbox = deque(i for i in self._outbox if not isinstance(i, _StreamTo))
+        for item in self._inflight:
+            if item.run is not None:
+                self._lost(events, item.run, "unacked", "stopped")
+        for run in self._runs:                 # stop ends a running program too
+            self._lost(events, run, "running" if run.started else "acked", "stopped")
+        self._runs.clear()
+        self._inflight.clear()
+        self._resend = 0
+        events.append(Stopped(self._stop_id, self.executed, discarded))
+        self.session = 0
+        self.state = HostState.IDLE
+        if self._outbox:
+            self._begin_handshake(resume=True)
+
+    # ---- acks and retransmission ----------------------------------------------------------
+
+    def _note_executed(self, executed: int, events: list[object], retained_session: int | None = None) -> None:
+        if retained_session is not None and retained_session not in self._my_sessions:
+            return
+        executed = min(executed, self.sent_index if self.state is HostState.CONNECTED else self.queued_index)
+        if executed > self.executed:
+            events.append(Executed(self.executed, executed))
+            self.executed = executed
+            while self._base < executed and self._commands:
+                self._commands.popleft()
+                self._base += 1
+
+    def _on_ack(self, ack_seq: int, now: float, events: list[object]) -> None:
+        if not self._inflight:
+            return
+        mod = self.config.seq_mod
+        count = _seq_distance(self._inflight[0].seq, ack_seq, mod)
+        if count == 0 or count > len(self._inflight):
+            return
+        newest = None
+        for _ in range(count):
+            newest = self._inflight.popleft()
+            if newest.run is not None:
+                self._runs.append(newest.run)
+        assert newest is not None
+        self._resend = max(0, self._resend - count)
+        # some copy of ``newest`` was consumed, so everything before its first copy was too
+        self._prove(newest.first_end)
+        if not newest.retransmitted:
+            self._sample_rtt(now - newest.sent_at)
+        self._backoff = 1
+        self._timer_at = now   # RFC 6298 5.3: restart the timer when new data is acknowledged
+
+    def _sample_rtt(self, rtt: float) -> None:
+        if self._srtt is None:
+            self._srtt, self._rttvar = rtt, rtt / 2
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
+            self._srtt = 0.875 * self._srtt + 0.125 * rtt
+        self._rto = min(max(self._srtt + 4 * self._rttvar, self.config.rto_min), self.config.rto_max)
+
+    def _on_nak(self, expected: int, now: float, out: bytearray) -> None:
+        if not self._inflight:
+            return
+        mod = self.config.seq_mod
+        count = _seq_distance(self._inflight[0].seq, expected, mod)
+        if count > len(self._inflight) or count == len(self._inflight):
+            return
+        for _ in range(count):
+            item = self._inflight.popleft()
+            self._prove(item.first_end)
+            if item.run is not None:
+                self._runs.append(item.run)
+        self._resend = max(0, self._resend - count)
+        guard = self._srtt if self._srtt is not None else self.config.rto_min
+        if self._last_nak and self._last_nak[0] == expected and now - self._last_nak[1] < guard:
+            return
+        self._last_nak = (expected, now)
+        self._retransmit(now, out)
+
+    def _retransmit(self, now: float, out: bytearray) -> None:
+        """Go back N: resend everything in flight, as far as the RX byte window allows now;
+        the rest follows (in order, before any new frame) as replies free room."""
+        self._timer_at = now
+        self._resend = 0
+        self._resend_some(now, out)
+
+    def _resend_some(self, now: float, out: bytearray) -> None:
+        while self._resend < len(self._inflight):
+            item = self._inflight[self._resend]
+            if not self._fits(len(item.wire)):
+                return
+            self._emit(out, item.wire)
+            item.sent_at = now
+            item.retransmitted = True
+            self._resend += 1
+            self.stats["retransmits"] += 1
+
+    # ---- output ---------------------------------------------------------------------------
+
+    def _pump(self, now: float, events: list[object]) -> bytes:
+        out = bytearray()
+        cfg = self.config
+        if (self.link_up and self._last_rx is not None
+                and now - self._last_rx >= cfg.link_lost_misses * cfg.heartbeat_interval):
+            self.link_up = False
+            events.append(LinkLost(now - self._last_rx))
+        if self._stop_pending and now - self._stop_sent_at >= self.rto:
+            end = self._emit(out, encode_frame(M.to_frame(M.Stop(self._stop_id), session=self.session)))
+            self._stop_marks.setdefault(self._stop_id, end)
+            self._stop_sent_at = now
+        if self.state is HostState.HANDSHAKING:
+            if now - self._hello_at >= min(cfg.rto_initial * 2 ** min(self._hello_tries, 8), cfg.rto_max):
+                if cfg.handshake_attempts is not None and self._hello_tries >= cfg.handshake_attempts:
+                    raise ProtocolTimeoutError(f"no identify after {self._hello_tries} hellos")
+                flags = RESUME if self._resume else 0
+                end = self._emit(out, encode_frame(M.to_frame(
+                    M.Hello(VERSION, CONSTANTS["protocol_major"], self.session, flags))))
+                self._hello_marks.setdefault(self.session, end)
+                self._hello_at = now
+                self._hello_tries += 1
+            return bytes(out)
+        if self.state is not HostState.CONNECTED:
+            return bytes(out)
+        if self._inflight and now - self._timer_at >= self.rto:
+            self.stats["timeouts"] += 1
+            self._backoff = min(self._backoff * 2, 64)
+            self._retransmit(now, out)
+        else:
+            self._resend_some(now, out)
+        blocked = self._resend < len(self._inflight)
+        if not self._stop_pending and not blocked:
+            blocked = self._fill_window(now, out)
+        # window blocked by bytes no reply has accounted for (lost on the line, or the MCU is
+        # slow): a ping probes, its status echo proves everything before it consumed
+        probe = blocked and self.rx_outstanding > 0 and now - self._probe_at >= self.rto
+        if probe or now - self._last_ping >= cfg.heartbeat_interval:
+            self._ping(now, out)
+            if probe:
+                self._probe_at = now
+                self.stats["probes"] += 1
+        return bytes(out)
+
+    def _ping(self, now: float, out: bytearray) -> None:
+        self._stamp = max(int(now * _MS), self._stamp + 1) & 0xFFFFFFFF or 1
+        end = self._emit(out, encode_frame(M.to_frame(M.Ping(self._stamp), session=self.session)))
+        self._ping_marks[self._stamp] = end
+        self._last_ping = now
+
+    def _fill_window(self, now: float, out: bytearray) -> bool:
+        """Send new sequenced frames; True when the RX byte window (not credit) stopped it."""
+        ident = self.identify
+        assert ident is not None
+        while self._outbox and len(self._inflight) < self.config.window:
+            head = self._outbox[0]
+            if isinstance(head, _StreamTo):
+                message, count = self._next_batch(head.end, ident)
+                if message is None:
+                    return False
+            elif isinstance(head, _Upload):
+                self._outbox.popleft()
+                self._uploading = head
+                self._expand_upload(head)
+                continue
+            elif isinstance(head, _Run):
+                message, count = M.Run(head.program_crc), 0
+            else:
+                message, count = head, 0
+            assert isinstance(message, M.Message)
+            wire = encode_frame(M.to_frame(message, seq=self._next_seq, session=self.session))
+            if not self._fits(len(wire)):
+                return True
+            if isinstance(head, _StreamTo):
+                self.sent_index += count
+                if self.sent_index >= head.end:
+                    self._outbox.popleft()
+            else:
+                self._outbox.popleft()
+            if not self._inflight:
+                self._timer_at = now
+            end = self._emit(out, wire)
+            self._inflight.append(_InFlight(self._next_seq, message, wire, now, count, end,
+                                            run=head if isinstance(head, _Run) else None))
+            self._resend = len(self._inflight)
+            self._next_seq = (self._next_seq + 1) % self.config.seq_mod
+            self.stats["sent_frames"] += 1
+        return False
+
+    def _next_batch(self, end: int, ident: object) -> tuple[object | None, int]:
+        credit = ident.stream_capacity - (self.sent_index - self.executed)  # type: ignore[attr-defined]
+        room = self._tail_room(M.Stream)
+        body = bytearray()
+        index = self.sent_index
+        while index < end and index - self.sent_index < min(credit, self.config.stream_batch_max):
+            raw = self._commands[index - self._base]
+            if len(body) + len(raw) > room:
+                break
+            body += raw
+            index += 1
+        if index == self.sent_index:
+            return None, 0
+        return M.Stream(self.sent_index, bytes(body)), index - self.sent_index
+
+    def _tail_room(self, cls: object) -> int:
+        """Tail bytes a frame of ``cls`` may carry so that the frame fits the byte window."""
+        fixed = cls.DEF.fixed_size  # type: ignore[attr-defined]
+        return min(MAX_PAYLOAD - fixed, self._data_limit() - fixed - _FRAME_OVERHEAD)
+
+    def _expand_upload(self, upload: _Upload) -> None:
+        program, size = upload.program, max(1, min(self.config.chunk_size, self._tail_room(M.UploadChunk)))
+        items: list[object] = [M.UploadBegin(len(program), crc32(program))]
+        items += [M.UploadChunk(o, program[o:o + size]) for o in range(0, len(program), size)]
+        items.append(M.UploadCommit(crc32(program)))
+        for item in reversed(items):
+            self._outbox.appendleft(item)
+
