@@ -46,7 +46,7 @@ def command_frames(rng: random.Random, count: int) -> list[Frame]:
             msg = M.Ack(rng.randint(0, 7), rng.randint(0, 300), rng.randint(0, 300))
         else:
             msg = M.Status(2, rng.randint(0, 7), 0, 1, rng.randint(0, 300), rng.randint(0, 300),
-                           rng.randint(0, 5000), 0, 0)
+                           rng.randint(0, 5000), 0, 0, 0)
         out.append(M.to_frame(msg, seq=rng.randint(0, 7), session=1))
     return out
 
@@ -93,7 +93,7 @@ def efficiency() -> list[dict]:
 
 def single_bit_flips(target_flips: int) -> dict:
     rng = random.Random(3)
-    follower = M.to_frame(M.Status(1, 0, 0, 1, 0, 0, 0, 0, 0), session=1)
+    follower = M.to_frame(M.Status(1, 0, 0, 1, 0, 0, 0, 0, 0, 0), session=1)
     follower_wire = encode_frame(follower)
     flips = accepted = next_lost = frames = 0
     start = time.perf_counter()

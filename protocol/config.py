@@ -9,7 +9,8 @@ from typing import Callable
 
 from protocol.definitions import CONSTANTS
 
-RESUME = 0x01   # hello.flags bit 0
+RESUME = 0x01          # hello.flags bit 0
+RUN_UNATTENDED = 0x01  # run.flags bit 0: no host-silence stop for this run
 _MS = 1000.0
 
 
@@ -60,8 +61,13 @@ class McuConfig:
     # ``rx_capacity`` bytes (the rest are dropped and counted as an overflow), and the MCU
     # parses ``rx_rate * elapsed`` bytes of it at every ``feed`` and ``poll``.
     rx_rate: float | None = None
-
-
+    # The UART transmit side. ``tx_rate`` (bytes/s): frames leave no faster than the line
+    # carries them, highest priority first (everything else before telemetry); None: all at
+    # once (no queue is modelled). ``tx_capacity``: bytes the transmit queue holds; telemetry
+    # that does not fit is dropped and counted (status.telemetry_dropped), and a control frame
+    # that does not fit evicts queued telemetry. A newer ack or status replaces a queued one.
+    tx_rate: float | None = None
+    tx_capacity: int = 512
 
 
 class McuState(IntEnum):

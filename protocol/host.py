@@ -25,7 +25,7 @@ from enum import StrEnum
 from typing import Iterable
 
 from protocol import messages as M
-from protocol.config import RESUME, LinkConfig, McuState, seq_distance as _seq_distance
+from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuState, seq_distance as _seq_distance
 from protocol.definitions import CONSTANTS, ERROR_CODES, VERSION
 from protocol.errors import (FrameError, MessageError, OpcodeError, ProtocolTimeoutError, ResumeError,
                              VersionMismatchError)
@@ -69,6 +69,7 @@ class HostState(StrEnum):
 class _Run:
     request: int
     program_crc: int
+    flags: int = 0
     started: bool = False
 
 
@@ -180,11 +181,12 @@ class HostLink:
         """Queue a program upload (begin, chunks, commit); ProgramStored reports success."""
         self._outbox.append(_Upload(bytes(program)))
 
-    def run(self, program_crc: int) -> int:
+    def run(self, program_crc: int, *, unattended: bool = False) -> int:
         """Queue a run of the stored program; returns the request id that RunStarted,
-        RunFinished, RunFailed and RunLost name."""
+        RunFinished, RunFailed and RunLost name. The MCU stops the run when the host falls
+        silent for host_timeout (as in stream mode) unless ``unattended``."""
         self._run_requests += 1
-        self._outbox.append(_Run(self._run_requests, program_crc))
+        self._outbox.append(_Run(self._run_requests, program_crc, RUN_UNATTENDED if unattended else 0))
         return self._run_requests
 
     def stop(self) -> int:
@@ -593,7 +595,7 @@ class HostLink:
                 self._expand_upload(head)
                 continue
             elif isinstance(head, _Run):
-                message, count = M.Run(head.program_crc), 0
+                message, count = M.Run(head.program_crc, head.flags), 0
             else:
                 message, count = head, 0
             assert isinstance(message, M.Message)

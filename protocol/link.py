@@ -4,14 +4,14 @@ The code lives in ``protocol.host`` (HostLink), ``protocol.mcu`` (McuLink), ``pr
 (LinkConfig, McuConfig) and ``protocol.events`` (what the host reports).
 """
 
-from protocol.config import RESUME, LinkConfig, McuConfig, McuState
+from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuConfig, McuState
 from protocol.events import (Connected, Event, Executed, LinkLost, LinkRestored, McuError, McuReset,
                              ProgramStored, RunFailed, RunFinished, RunLost, RunStarted, SessionLost,
                              Stopped, TelemetryReceived, UploadRestarted)
 from protocol.host import HostLink, HostState
 from protocol.mcu import ActuatorRecord, McuLink
 
-__all__ = ["RESUME", "LinkConfig", "McuConfig", "Connected", "Event", "Executed", "LinkLost",
+__all__ = ["RESUME", "RUN_UNATTENDED", "LinkConfig", "McuConfig", "Connected", "Event", "Executed", "LinkLost",
            "LinkRestored", "McuError", "McuReset", "ProgramStored", "RunFailed", "RunFinished",
            "RunLost", "RunStarted", "SessionLost", "Stopped", "TelemetryReceived", "UploadRestarted",
            "HostLink", "HostState", "McuLink", "McuState", "ActuatorRecord"]

@@ -1,28 +1,33 @@
 """The MCU's half of the link: :class:`McuLink`, the reference model a C99 firmware follows.
 
 A pure state machine like the host's: ``feed(data, now)`` and ``poll(now)`` return the bytes the
-MCU puts on the wire. It owns a finite stream buffer it advertises, a program store, the
-retained counters that survive a warm reset, and a log of what the actuator really ran
-(``log``, for tests). The UART receive ring is modelled at an explicit drain rate
-(``McuConfig.rx_rate``; None = the main loop keeps up).
+MCU puts on the wire. It owns a finite stream buffer it advertises, a program store, a retained
+block that survives a warm reset (validated by a magic and a CRC), and a log of what the
+actuator really started (``log``, for tests). The UART receive ring is modelled at an explicit
+drain rate (``McuConfig.rx_rate``; None = the main loop keeps up) and the transmit side as a
+bounded priority queue (``McuConfig.tx_rate``, ``tx_capacity``; None = unpaced).
 """
 
 from __future__ import annotations
 
+import struct
 from collections import deque
 from dataclasses import dataclass
 
 from protocol import messages as M
-from protocol.config import RESUME, LinkConfig, McuConfig, McuState, seq_distance as _seq_distance
+from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuConfig, McuState, seq_distance
 from protocol.definitions import CONSTANTS, ERROR_CODES, VERSION
 from protocol.errors import FrameError, MessageError, OpcodeError
 from protocol.frames import Frame, FrameDecoder, crc32, encode_frame
 from protocol.opcodes import split_commands
 
 _ERR = ERROR_CODES
-
-
 _MS = 1000.0
+#: The retained block (SPEC.md section 3): magic, boot_count, executed, retained_session, then
+#: the CRC-32 of those 13 bytes. Little-endian, 17 bytes.
+RETAINED = struct.Struct("<IIIB")
+RETAINED_MAGIC = CONSTANTS["retained_magic"]
+_UPLOADS = (M.UploadBegin, M.UploadChunk, M.UploadCommit)
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,6 +40,24 @@ class ActuatorRecord:
     raw: bytes
 
 
+def retained_image(boot_count: int, executed: int, session: int) -> bytes:
+    """The retained block's bytes: the fields and their CRC-32."""
+    body = RETAINED.pack(RETAINED_MAGIC, boot_count & 0xFFFFFFFF, executed & 0xFFFFFFFF, session)
+    return body + struct.pack("<I", crc32(body))
+
+
+def read_retained(image: bytes) -> tuple[int, int, int] | None:
+    """``(boot_count, executed, session)`` from a retained block, or None when its magic or CRC
+    is wrong (power loss, or RAM the reset did not keep)."""
+    if len(image) != RETAINED.size + 4:
+        return None
+    body = image[:RETAINED.size]
+    magic, boot_count, executed, session = RETAINED.unpack(body)
+    if magic != RETAINED_MAGIC or struct.unpack_from("<I", image, RETAINED.size)[0] != crc32(body):
+        return None
+    return boot_count, executed, session
+
+
 class McuLink:
     """The MCU's half: a finite stream buffer it advertises, a program store, retained counters."""
 
@@ -43,11 +66,12 @@ class McuLink:
         self.link = link
         self.mcu = mcu
         self.version = version
-        # retained across warm resets (noinit RAM / flash)
+        # retained across warm resets (noinit RAM): mirrored in retained_image after each change
         self.boot_count = 0
         self.retained_session = 0
         self.executed = 0
-        self.program = b""
+        self.retained = bytearray()            # the noinit RAM itself; tests may corrupt it
+        self.program = b""                     # the program store (flash): kept across resets
         self.program_crc = 0
         # the actuator's log (the physical world, for tests)
         self.log: list[ActuatorRecord] = []
@@ -55,10 +79,17 @@ class McuLink:
         self.rx_overflows = 0
         self.rx_dropped = 0
         self.rx_peak = 0
+        self.tx_peak = 0
+        self.control_dropped = 0               # control frames the full TX queue could not take
         self._boot(0.0, cause=0)
 
     def _boot(self, now: float, cause: int) -> None:
+        retained = read_retained(bytes(self.retained))
+        if retained is None:                   # first power-on, or the block did not survive
+            retained = (0, 0, 0)
+        self.boot_count, self.executed, self.retained_session = retained
         self.boot_count += 1
+        self._retain()
         self.cause = cause
         self.session = 0
         self.state = McuState.NO_SESSION
@@ -70,6 +101,8 @@ class McuLink:
         self.stamp = 0
         self.busy_until = now
         self.program_pc: int | None = None
+        self._program_commands: list[bytes] = []
+        self.run_attended = False              # the running program stops on host silence
         self.last_host = now
         self.last_status = -1e18
         self.last_nak = -1e18
@@ -77,36 +110,89 @@ class McuLink:
         self.boot_time = now
         self.decoder = FrameDecoder()
         self.errors: list[int] = []
+        self.telemetry_dropped = 0
         self.rx = bytearray()                  # the RX ring's contents, oldest first
         self._rx_gaps: list[int] = []          # offsets in rx where overflowed bytes are missing
         self._rx_clock = now
         self._rx_budget = 0.0
+        self._tx_control: deque[tuple[int, bytes]] = deque()   # (message id, wire bytes)
+        self._tx_telemetry: deque[bytes] = deque()
+        self._tx_free_at = now
+
+    def _retain(self) -> None:
+        self.retained[:] = retained_image(self.boot_count, self.executed, self.retained_session)
 
     def reset(self, now: float, *, cold: bool = False) -> bytes:
-        """A reset: RAM lost, retained counters kept (cold: those lost too). Returns the notice."""
+        """A reset: RAM lost, the retained block kept (cold: that lost too) and validated.
+        Returns the reset notice (sent at once, ahead of anything queued before the reset)."""
         if cold:
-            self.retained_session = 0
-            self.executed = 0
+            self.retained.clear()
         self._boot(now, cause=0 if cold else 1)
-        return self._send(M.ResetNotice(self.boot_count, self.cause, self.executed, self.retained_session))
+        self._queue(M.ResetNotice(self.boot_count, self.cause, self.executed, self.retained_session))
+        return self._flush(now)
 
-    # ---- helpers --------------------------------------------------------------------------
+    # ---- output: a bounded transmit queue, control frames before telemetry ------------------
 
-    def _send(self, message: M.Message, seq: int = 0) -> bytes:
-        return encode_frame(M.to_frame(message, seq=seq, session=self.session))
+    def _queue(self, message: M.Message) -> None:
+        wire = encode_frame(M.to_frame(message, session=self.session))
+        if isinstance(message, M.Telemetry):
+            if self._tx_bytes() + len(wire) > self.mcu.tx_capacity:
+                self.telemetry_dropped += 1
+                return
+            self._tx_telemetry.append(wire)
+            return
+        if isinstance(message, (M.Ack, M.Status)):   # the newest one says everything
+            self._tx_control = deque(item for item in self._tx_control if item[0] != message.ID)
+        while self._tx_telemetry and self._tx_bytes() + len(wire) > self.mcu.tx_capacity:
+            self._tx_telemetry.pop()
+            self.telemetry_dropped += 1
+        if self._tx_bytes() + len(wire) > self.mcu.tx_capacity:
+            self.control_dropped += 1
+            return
+        self._tx_control.append((message.ID, wire))
 
-    def _status(self, now: float) -> bytes:
+    def _tx_bytes(self) -> int:
+        return sum(len(w) for _, w in self._tx_control) + sum(len(w) for w in self._tx_telemetry)
+
+    def _flush(self, now: float) -> bytes:
+        """What the UART takes now: everything when unpaced, else frames while the line is free."""
+        self.tx_peak = max(self.tx_peak, self._tx_bytes())
+        out = bytearray()
+        rate = self.mcu.tx_rate
+        while self._tx_control or self._tx_telemetry:
+            if rate is not None and self._tx_free_at > now:
+                break
+            wire = self._tx_control.popleft()[1] if self._tx_control else self._tx_telemetry.popleft()
+            out += wire
+            if rate is not None:
+                self._tx_free_at = max(self._tx_free_at, now) + len(wire) / rate
+        return bytes(out)
+
+    @property
+    def tx_queued(self) -> int:
+        """Bytes waiting in the transmit queue."""
+        return self._tx_bytes()
+
+    def _status(self, now: float) -> None:
         self.last_status = now
         self.reported_executed = self.executed
         tick = int((now - self.boot_time) * _MS) & 0xFFFFFFFF
-        return self._send(M.Status(self.state, self.expected, self.last_stop_id, self.boot_count,
-                                   self.received, self.executed, tick, self.stamp, self.program_crc))
+        self._queue(M.Status(int(self.state), self.expected, self.last_stop_id, self.boot_count,
+                             self.received, self.executed, tick, self.stamp, self.program_crc,
+                             self.telemetry_dropped & 0xFFFFFFFF))
 
-    def _error(self, code: str, ref: int, detail: int = 0) -> bytes:
+    def _error(self, code: str, ref: int, detail: int = 0) -> None:
         self.errors.append(_ERR[code])
-        return self._send(M.Error(_ERR[code], ref, detail & 0xFFFFFFFF))
+        self._queue(M.Error(_ERR[code], ref, detail & 0xFFFFFFFF))
 
-    def _end_session(self, now: float) -> None:
+    def _ack(self) -> None:
+        self.reported_executed = self.executed
+        self._queue(M.Ack(self.expected, self.received, self.executed))
+
+    def _nak(self, code: str) -> None:
+        self._queue(M.Nak(self.expected, _ERR[code]))
+
+    def _end_session(self) -> None:
         self.buffer.clear()
         self.received = self.executed
         self.session = 0
@@ -116,15 +202,21 @@ class McuLink:
 
     @property
     def free(self) -> int:
+        """Free slots in the stream buffer."""
         return self.mcu.stream_capacity - len(self.buffer)
+
+    def executing(self, now: float) -> bool:
+        """A motion is in progress, or a program runs, or stream commands wait."""
+        return now < self.busy_until or self.program_pc is not None or bool(self.buffer)
 
     # ---- input ----------------------------------------------------------------------------
 
     def feed(self, data: bytes, now: float) -> bytes:
-        """Bytes arriving from the line at ``now``; returns the MCU's answer bytes."""
+        """Bytes arriving from the line at ``now``; returns the bytes the MCU sends now."""
         if self.mcu.rx_rate is None:
-            return self._parse(data, now) + self.poll(now)
-        out = bytearray(self._drain(now))      # what the main loop parsed before these arrived
+            self._parse(data, now)
+            return self.poll(now)
+        self._drain(now)                       # what the main loop parsed before these arrived
         room = self.mcu.rx_capacity - len(self.rx)
         self.rx += data[:max(0, room)]
         self.rx_peak = max(self.rx_peak, len(self.rx))
@@ -135,10 +227,10 @@ class McuLink:
             self.rx_dropped += lost
             if not self._rx_gaps or self._rx_gaps[-1] != len(self.rx):
                 self._rx_gaps.append(len(self.rx))
-            out += self._error("rx_overflow", 0, lost)
-        return bytes(out + self.poll(now))
+            self._error("rx_overflow", 0, lost)
+        return self.poll(now)
 
-    def _drain(self, now: float) -> bytes:
+    def _drain(self, now: float) -> None:
         """The main loop parses what its rate allows since the last call (gaps end a frame)."""
         assert self.mcu.rx_rate is not None
         budget = self._rx_budget + max(0.0, now - self._rx_clock) * self.mcu.rx_rate
@@ -146,7 +238,7 @@ class McuLink:
         take = min(len(self.rx), int(budget))
         self._rx_budget = budget - take if take < len(self.rx) else 0.0
         if take == 0:
-            return b""
+            return
         chunk = bytes(self.rx[:take])
         del self.rx[:take]
         pieces, at = [], 0
@@ -156,182 +248,210 @@ class McuLink:
             at = gap
         pieces.append(chunk[at:])
         self._rx_gaps = [g - take for g in self._rx_gaps]
-        return self._parse(b"".join(pieces), now)
+        self._parse(b"".join(pieces), now)
 
-    def _parse(self, data: bytes, now: float) -> bytes:
-        out = bytearray()
+    def _parse(self, data: bytes, now: float) -> None:
         for item in self.decoder.feed(data):
             if isinstance(item, FrameError):
                 if self.session and now - self.last_nak >= self.link.nak_holdoff:
                     self.last_nak = now
-                    out += self._send(M.Nak(self.expected, _ERR["bad_frame"]))
+                    self._nak("bad_frame")
                 continue
             try:
                 message = M.from_frame(item)
             except MessageError as error:
-                code = "unknown_message" if isinstance(error, LookupError) else "bad_payload"
-                out += self._error(code, item.msg)
+                self._error("unknown_message" if isinstance(error, LookupError) else "bad_payload", item.msg)
                 continue
-            if message.DIRECTION != "host":
-                continue
-            out += self._handle(item, message, now)
-        return bytes(out)
+            if message.DIRECTION == "host":   # an MCU -> host message here is ignored
+                self._handle(item, message, now)
 
-    def _handle(self, frame: Frame, message: object, now: float) -> bytes:
-        if isinstance(message, M.Stop):
+    def _handle(self, frame: Frame, message: M.Message, now: float) -> None:
+        if isinstance(message, M.Stop):       # any session, even none: stopping is always safe
             self.last_stop_id = message.stop_id
-            self._end_session(now)
-            return self._status(now)
+            self._end_session()
+            self._status(now)
+            return
         if isinstance(message, M.Hello):
-            return self._hello(message, now)
+            self._hello(message, now)
+            return
         if isinstance(message, M.Ping):
+            self.stamp = message.stamp         # recorded from any session: it proves bytes read
             if frame.session and frame.session == self.session:
                 self.last_host = now
-                self.stamp = message.stamp
-            return self._status(now)
+            self._status(now)
+            return
         if not self.session or frame.session != self.session:
-            return self._send(M.Nak(self.expected, _ERR["no_session"]))
+            self._nak("no_session")
+            return
         self.last_host = now
         mod = self.link.seq_mod
         if frame.seq != self.expected:
-            behind = _seq_distance(frame.seq, self.expected, mod)
+            behind = seq_distance(frame.seq, self.expected, mod)
             if 0 < behind <= mod // 2:   # a duplicate: the ack must have been lost
-                return self._ack()
+                self._ack()
+                return
             if now - self.last_nak < self.link.nak_holdoff:
-                return b""
+                return
             self.last_nak = now
-            return self._send(M.Nak(self.expected, _ERR["out_of_order"]))
+            self._nak("out_of_order")
+            return
         self.expected = (self.expected + 1) % mod
-        self.last_nak = -1e18
-        reply = self._act(message, now)
-        return reply + self._ack()
+        self.last_nak = -1e18                  # an in-order frame ends the error burst
+        self._act(message, now)
+        self._ack()
 
-    def _ack(self) -> bytes:
-        self.reported_executed = self.executed
-        return self._send(M.Ack(self.expected, self.received, self.executed))
-
-    def _hello(self, hello: object, now: float) -> bytes:
-        if hello.version != self.version:  # type: ignore[attr-defined]
+    def _hello(self, hello: M.Hello, now: float) -> None:
+        if hello.version != self.version or hello.protocol_major != CONSTANTS["protocol_major"]:
             saved, self.session = self.session, 0
-            reply = self._identify()
+            self._identify()
             self.session = saved
             self.errors.append(_ERR["version_mismatch"])
-            return reply
-        if hello.session != self.session:  # type: ignore[attr-defined]
-            if not hello.flags & RESUME:  # type: ignore[attr-defined]
+            return
+        if hello.session == 0:                 # not a session id: refused like a mismatch
+            saved, self.session = self.session, 0
+            self._identify()
+            self.session = saved
+            return
+        if hello.session != self.session:
+            if not hello.flags & RESUME:
                 self.executed = 0
             self.buffer.clear()
             self.received = self.executed   # a running program keeps running
-            self.session = hello.session  # type: ignore[attr-defined]
+            self.session = hello.session
             self.retained_session = self.session
+            self._retain()
             self.expected = 0
             self.last_nak = -1e18
-            self.state = McuState.IDLE
+            self.state = McuState.RUNNING if self.program_pc is not None else McuState.IDLE
         self.last_host = now
-        return self._identify()
+        self._identify()
 
-    def _identify(self) -> bytes:
-        return self._send(M.Identify(self.version, CONSTANTS["protocol_major"], self.session,
-                                     self.mcu.firmware_version, self.boot_count, self.mcu.stream_capacity,
-                                     self.mcu.rx_capacity, self.mcu.program_capacity,
-                                     int(self.link.host_timeout * _MS), self.executed, self.retained_session))
+    def _identify(self) -> None:
+        self._queue(M.Identify(self.version, CONSTANTS["protocol_major"], self.session,
+                               self.mcu.firmware_version, self.boot_count, self.mcu.stream_capacity,
+                               self.mcu.rx_capacity, self.mcu.program_capacity,
+                               int(self.link.host_timeout * _MS), self.executed, self.retained_session))
 
-    def _act(self, message: object, now: float) -> bytes:
-        ref = message.ID  # type: ignore[attr-defined]
+    def _act(self, message: M.Message, now: float) -> None:
+        ref = message.ID
         if isinstance(message, M.Stream):
-            try:
-                commands = split_commands(message.commands)
-            except OpcodeError:
-                return self._error("bad_opcode", ref)
-            if message.first_index > self.received:
-                return self._error("index_gap", ref, message.first_index)
-            skip = self.received - message.first_index
-            fresh = commands[skip:]
-            if len(fresh) > self.free:
-                self.errors.append(_ERR["stream_overflow"])
-                fresh = fresh[:self.free]
-            self.buffer.extend(fresh)
-            self.received += len(fresh)
-            if self.program_pc is None:
-                self.state = McuState.STREAMING
-            return b""
+            self._stream(message, ref)
+            return
+        if isinstance(message, _UPLOADS) and self.executing(now):
+            # single-bank flash: an erase or write stalls code fetch, stop handling with it
+            self._error("busy", ref)
+            return
         if isinstance(message, M.UploadBegin):
             if message.total_length > self.mcu.program_capacity:
-                return self._error("upload_too_large", ref, message.total_length)
+                self._error("upload_too_large", ref, message.total_length)
+                return
             self.staging = (message.total_length, message.crc, bytearray())
-            return b""
-        if isinstance(message, M.UploadChunk):
+        elif isinstance(message, M.UploadChunk):
             if self.staging is None:
-                return self._error("upload_not_begun", ref)
+                self._error("upload_not_begun", ref)
+                return
             total, _, data = self.staging
             if message.offset != len(data):
-                return self._error("upload_bad_offset", ref, message.offset)
-            if len(data) + len(message.data) > total:
+                self._error("upload_bad_offset", ref, message.offset)
+            elif len(data) + len(message.data) > total:
                 self.staging = None
-                return self._error("upload_too_large", ref, len(data) + len(message.data))
-            data += message.data
-            return b""
-        if isinstance(message, M.UploadCommit):
-            if self.staging is None:
-                if self.program and self.program_crc == message.crc:
-                    return self._send(M.ProgramStored(len(self.program), self.program_crc))
-                return self._error("upload_not_begun", ref)
-            total, crc, data = self.staging
-            if len(data) != total:
-                return self._error("upload_incomplete", ref, len(data))
-            self.staging = None
-            if crc32(bytes(data)) != crc or message.crc != crc:
-                return self._error("upload_crc_mismatch", ref, crc32(bytes(data)))
-            self.program, self.program_crc = bytes(data), crc  # atomic: one assignment
-            return self._send(M.ProgramStored(len(self.program), self.program_crc))
-        if isinstance(message, M.Run):
+                self._error("upload_too_large", ref, len(data) + len(message.data))
+            else:
+                data += message.data
+        elif isinstance(message, M.UploadCommit):
+            self._commit(message, ref)
+        elif isinstance(message, M.Run):
             if not self.program or message.program_crc != self.program_crc:
-                return self._error("no_program", ref, message.program_crc)
-            if self.buffer or self.program_pc is not None:
-                return self._error("busy", ref)
-            self.program_pc = 0
-            self._program_commands = split_commands(self.program)
-            self.state = McuState.RUNNING
-            return b""
-        return b""
+                self._error("no_program", ref, message.program_crc)
+            elif self.executing(now):
+                self._error("busy", ref)
+            else:
+                self.program_pc = 0
+                self._program_commands = split_commands(self.program)
+                self.run_attended = not message.flags & RUN_UNATTENDED
+                self.state = McuState.RUNNING
+
+    def _stream(self, message: M.Stream, ref: int) -> None:
+        try:
+            commands = split_commands(message.commands)
+        except OpcodeError:
+            self._error("bad_opcode", ref)
+            return
+        if len(commands) > self.link.stream_batch_max:
+            self._error("bad_payload", ref, len(commands))
+            return
+        if message.first_index > self.received:
+            self._error("index_gap", ref, message.first_index)
+            return
+        fresh = commands[self.received - message.first_index:]
+        if len(fresh) > self.free:
+            self._error("stream_overflow", ref, len(fresh) - self.free)
+            fresh = fresh[:self.free]
+        self.buffer.extend(fresh)
+        self.received += len(fresh)
+        if self.program_pc is None:
+            self.state = McuState.STREAMING
+
+    def _commit(self, message: M.UploadCommit, ref: int) -> None:
+        if self.staging is None:
+            if self.program and self.program_crc == message.crc:
+                self._queue(M.ProgramStored(len(self.program), self.program_crc))
+            else:
+                self._error("upload_not_begun", ref)
+            return
+        total, crc, data = self.staging
+        if len(data) != total:
+            self._error("upload_incomplete", ref, len(data))
+            return
+        self.staging = None
+        if crc32(bytes(data)) != crc or message.crc != crc:
+            self._error("upload_crc_mismatch", ref, crc32(bytes(data)))
+            return
+        self.program, self.program_crc = bytes(data), crc  # atomic: one assignment
+        self._queue(M.ProgramStored(len(self.program), self.program_crc))
 
     # ---- time -----------------------------------------------------------------------------
 
     def poll(self, now: float) -> bytes:
-        out = bytearray(self._drain(now) if self.mcu.rx_rate is not None else b"")
-        if self.state == McuState.STREAMING and now - self.last_host > self.link.host_timeout:
-            self._end_session(now)
-            out += self._error("host_silent", 0)
-            out += self._status(now)
+        """Advance to ``now``: parse the RX ring, run commands, send what is due."""
+        if self.mcu.rx_rate is not None:
+            self._drain(now)
+        silent = now - self.last_host > self.link.host_timeout
+        if silent and (self.state is McuState.STREAMING
+                       or (self.state is McuState.RUNNING and self.run_attended)):
+            self._end_session()
+            self._error("host_silent", 0)
+            self._status(now)
         while now >= self.busy_until:
             if self.program_pc is not None:
                 if self.program_pc >= len(self._program_commands):
                     self.program_pc = None
-                    self.state = McuState.IDLE
+                    self.state = McuState.IDLE if self.session else McuState.STOPPED
                     continue
                 raw = self._program_commands[self.program_pc]
-                out += self._run(raw, "program", self.program_pc, now)
+                self._start(raw, "program", self.program_pc, now)
                 self.program_pc += 1
             elif self.buffer:
                 raw = self.buffer.popleft()
-                out += self._run(raw, "stream", self.executed, now)
+                # at most once: executed advances (and is retained) before the motion starts
                 self.executed += 1
+                self._retain()
+                self._start(raw, "stream", self.executed - 1, now)
             else:
                 break
         if self.session and self.executed - self.reported_executed >= max(1, self.mcu.stream_capacity // 4):
-            out += self._ack()   # a window update: credit freed by execution, sent at once
+            self._ack()   # a window update: credit freed by execution, sent at once
         if now - self.last_status >= self.link.status_interval:
-            if self.session == 0 and self.state == McuState.NO_SESSION:
-                out += self._send(M.ResetNotice(self.boot_count, self.cause, self.executed, self.retained_session))
-            out += self._status(now)
-        return bytes(out)
+            if self.session == 0 and self.state is McuState.NO_SESSION:
+                self._queue(M.ResetNotice(self.boot_count, self.cause, self.executed, self.retained_session))
+            self._status(now)
+        return self._flush(now)
 
-    def _run(self, raw: bytes, source: str, index: int, now: float) -> bytes:
+    def _start(self, raw: bytes, source: str, index: int, now: float) -> None:
         duration = self.mcu.duration(raw)
         self.log.append(ActuatorRecord(source, index, raw))
         self.busy_until = now + duration
-        if not self.mcu.telemetry:
-            return b""
-        tick = int((now - self.boot_time) * _MS) & 0xFFFFFFFF
-        return self._send(M.Telemetry(index & 0xFFFFFFFF, raw[0], 0 if source == "stream" else 1, tick,
-                                      int(duration * _MS), 0, 0))
+        if self.mcu.telemetry:
+            tick = int((now - self.boot_time) * _MS) & 0xFFFFFFFF
+            self._queue(M.Telemetry(index & 0xFFFFFFFF, raw[0], 0 if source == "stream" else 1, tick,
+                                    int(duration * _MS), 0, 0))

@@ -13,7 +13,7 @@
 #include <stdint.h>
 
 /* ---- version and constants ----------------------------------------------------------- */
-#define MM_PROTOCOL_VERSION 0x3D1AA2D8UL  /* definitions hash, exchanged in hello/identify */
+#define MM_PROTOCOL_VERSION 0xE236D0F5UL  /* definitions hash, exchanged in hello/identify */
 #define MM_PROTOCOL_MAJOR 1u
 #define MM_SEQ_BITS 8u
 #define MM_MAX_PAYLOAD 240u
@@ -28,6 +28,8 @@
 #define MM_RTO_MAX_MS 2000u
 #define MM_RTO_INITIAL_MS 250u
 #define MM_NAK_HOLDOFF_MS 20u
+#define MM_STOP_RETRY_MS 10u
+#define MM_RETAINED_MAGIC 1296912945u
 #define MM_FRAME_DELIMITER 0x00u
 #define MM_FRAME_OVERHEAD 8u  /* header + CRC */
 #define MM_MAX_BODY 248u  /* before COBS */
@@ -49,12 +51,12 @@
     X(UPLOAD_BEGIN, 0x10u, 8u, 0, 1, 1) \
     X(UPLOAD_CHUNK, 0x11u, 4u, 1, 1, 1) \
     X(UPLOAD_COMMIT, 0x12u, 4u, 0, 1, 1) \
-    X(RUN, 0x13u, 4u, 0, 1, 1) \
+    X(RUN, 0x13u, 5u, 0, 1, 1) \
     X(STREAM, 0x14u, 4u, 1, 1, 1) \
     X(IDENTIFY, 0x81u, 27u, 0, 0, 0) \
     X(ACK, 0x82u, 9u, 0, 0, 0) \
     X(NAK, 0x83u, 2u, 0, 0, 0) \
-    X(STATUS, 0x84u, 27u, 0, 0, 0) \
+    X(STATUS, 0x84u, 31u, 0, 0, 0) \
     X(TELEMETRY, 0x85u, 18u, 0, 0, 0) \
     X(RESET_NOTICE, 0x86u, 10u, 0, 0, 0) \
     X(ERROR, 0x87u, 6u, 0, 0, 0) \
@@ -67,7 +69,7 @@
 #define MM_HELLO_VERSION_OFFSET 0u  /* uint32_t: the host's definitions hash */
 #define MM_HELLO_PROTOCOL_MAJOR_OFFSET 4u  /* uint8_t */
 #define MM_HELLO_SESSION_OFFSET 5u  /* uint8_t: 1..255, new for every handshake of this host */
-#define MM_HELLO_FLAGS_OFFSET 6u  /* uint8_t: bit 0 RESUME: keep the executed counter (reconnect); clear: start the stream at 0 */
+#define MM_HELLO_FLAGS_OFFSET 6u  /* uint8_t: bit 0 RESUME: keep the executed counter (reconnect); clear: start the stream at 0; bits 1..7 reserved, sent 0, ignored */
 
 /* ping: Host heartbeat; the MCU answers with status. Keeps stream mode alive. */
 #define MM_MSG_PING 0x02u
@@ -101,11 +103,12 @@
 #define MM_UPLOAD_COMMIT_SEQUENCED 1
 #define MM_UPLOAD_COMMIT_CRC_OFFSET 0u  /* uint32_t: must equal the crc given at begin */
 
-/* run: Run the stored program, if its CRC is the one named. */
+/* run: Run the stored program, if its CRC is the one named. Refused with busy while streaming or running. */
 #define MM_MSG_RUN 0x13u
-#define MM_RUN_SIZE 4u
+#define MM_RUN_SIZE 5u
 #define MM_RUN_SEQUENCED 1
 #define MM_RUN_PROGRAM_CRC_OFFSET 0u  /* uint32_t */
+#define MM_RUN_FLAGS_OFFSET 4u  /* uint8_t: bit 0 UNATTENDED: no host-silence stop for this run; clear (the default): the run stops after host_timeout_ms of host silence, like stream mode; bits 1..7 reserved, sent 0, ignored */
 
 /* stream: A batch of motion commands (opcode bytes) appended to the stream buffer; enters stream mode. */
 #define MM_MSG_STREAM 0x14u
@@ -147,7 +150,7 @@
 
 /* status: Periodic heartbeat and answer to ping; repeats the acknowledgement and credit. */
 #define MM_MSG_STATUS 0x84u
-#define MM_STATUS_SIZE 27u
+#define MM_STATUS_SIZE 31u
 #define MM_STATUS_SEQUENCED 0
 #define MM_STATUS_STATE_OFFSET 0u  /* uint8_t: a state code */
 #define MM_STATUS_ACK_SEQ_OFFSET 1u  /* uint8_t */
@@ -158,6 +161,7 @@
 #define MM_STATUS_TICK_OFFSET 15u  /* uint32_t: MCU time in ms */
 #define MM_STATUS_STAMP_OFFSET 19u  /* uint32_t: echo of the last ping stamp */
 #define MM_STATUS_PROGRAM_CRC_OFFSET 23u  /* uint32_t: CRC-32 of the stored program (0: none) */
+#define MM_STATUS_TELEMETRY_DROPPED_OFFSET 27u  /* uint32_t: telemetry frames dropped since boot because the transmit queue was full */
 
 /* telemetry: One executed motion command (best effort; status.executed is authoritative). */
 #define MM_MSG_TELEMETRY 0x85u

@@ -305,7 +305,7 @@ def _raw_upload(mcu, now, *messages):
     ([M.UploadBegin(10**6, 0)], "upload_too_large"),
     ([M.UploadCommit(0x1234)], "upload_not_begun"),
     ([M.UploadChunk(0, b"x")], "upload_not_begun"),
-    ([M.Run(0x1234)], "no_program"),
+    ([M.Run(0x1234, 0)], "no_program"),
 ])
 def test_upload_faults_are_typed_errors_and_keep_the_old_program(steps, code):
     wire = connected(McuConfig(duration=lambda raw: 0.0, program_capacity=1024))
@@ -407,7 +407,8 @@ def test_reset_after_the_runs_ack_before_it_starts_is_reported():
     wire, program, request = _staged_run()
     wire.tick()
     run_frame = wire.up.pop(0)[0]
-    wire.down += [[f, False] for f in split_frames(wire.mcu._parse(run_frame, wire.now))]  # parsed,
+    wire.mcu._parse(run_frame, wire.now)     # parsed (not yet run: that is poll's job),
+    wire.down += [[f, False] for f in split_frames(wire.mcu._flush(wire.now))]
     wire.deliver("down", len(wire.down))     # acked, and the reset comes before the main loop runs it
     assert not wire.host._inflight and not _program_runs(wire)
     wire.mcu.reset(wire.now)
