@@ -32,6 +32,20 @@ class LinkConfig:
     # LinkLost after this many heartbeat intervals with no valid frame from the MCU (Klipper: 4)
     link_lost_misses: int = 4
     chunk_size: int = 200
+    # an unconfirmed stop is repeated this often, with no backoff (its own timer, not the RTO)
+    stop_retry: float = CONSTANTS["stop_retry_ms"] / _MS
+    # data timeouts double the RTO at most this many times over (1: no backoff): on a
+    # point-to-point line a loss is noise, not congestion, so waiting longer buys nothing
+    rto_backoff_max: int = 2
+    # host UART pacing: bytes/s the line carries (baud / 10), or None to write frames as soon as
+    # the windows allow. With a rate, sequenced frames are written only while at most
+    # ``tx_lead`` seconds of bytes wait in the UART, so a stop overtakes all but that.
+    tx_rate: float | None = None
+    tx_lead: float = 0.003
+    # stream frames shrink when the measured loss is high (SPEC.md section 5, frame size)
+    adaptive_frames: bool = True
+    min_stream_tail: int = 8
+    loss_smoothing: float = 1 / 16
 
     @property
     def seq_mod(self) -> int:

@@ -10,7 +10,7 @@ from protocol import messages as M
 
 @dataclass(frozen=True, slots=True)
 class Connected:
-    identify: object
+    identify: M.Identify
     resumed: bool
 
 
@@ -24,12 +24,18 @@ class Executed:
 
 @dataclass(frozen=True, slots=True)
 class TelemetryReceived:
-    telemetry: object
+    telemetry: M.Telemetry
 
 
 @dataclass(frozen=True, slots=True)
 class McuReset:
+    """The MCU rebooted (``boot_count`` is its new count). ``executed`` is its retained stream
+    index when known: the MCU counts a command executed *before* it starts it (at most once),
+    so the command ``executed - 1`` may have been cut short, or never started at all, by the
+    reset. The host resumes from ``executed`` and never resends that command."""
+
     boot_count: int
+    executed: int | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,10 +19,11 @@ SPEC.md has the rules in full; in short:
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Iterable
+from typing import Iterable, Union
 
 from protocol import messages as M
 from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuState, seq_distance as _seq_distance
@@ -73,12 +74,10 @@ class _Run:
     started: bool = False
 
 
-
-
 @dataclass(slots=True)
 class _InFlight:
     seq: int
-    message: object
+    message: M.Message
     wire: bytes
     sent_at: float
     commands: int
@@ -97,6 +96,11 @@ class _Upload:
     program: bytes
 
 
+# what the outbox holds: stream commands up to an index, an upload (expanded into its parts
+# when it reaches the head), its parts, and run requests
+_Outgoing = Union[_StreamTo, _Upload, _Run, M.UploadBegin, M.UploadChunk, M.UploadCommit]
+
+
 
 class HostLink:
     """The host's half: queue commands, uploads and stops; feed it bytes; poll it on a timer."""
@@ -108,14 +112,14 @@ class HostLink:
         self._next_session = (first_session - 1) % 255 + 1
         self._my_sessions: set[int] = set()
         self._resume = False
-        self.identify: object | None = None
+        self.identify: M.Identify | None = None
         self._decoder = FrameDecoder()
         self._commands: deque[bytes] = deque()  # commands from index self._base on
         self._base = 0
         self.executed = 0                      # stream index of the next command to execute
         self.sent_index = 0                    # next command index to put into a frame
         self.queued_index = 0                  # index after the last queued command
-        self._outbox: deque[object] = deque()
+        self._outbox: deque[_Outgoing] = deque()
         self._inflight: deque[_InFlight] = deque()
         self._next_seq = 0
         self._srtt: float | None = None
@@ -127,9 +131,21 @@ class HostLink:
         self._hello_at = -1e18
         self._hello_tries = 0
         self._last_ping = -1e18
+        # stop: the request number stop() returns (and Stopped names), and the id on the wire,
+        # chosen unlike the last stop id the MCU reported so that an old status cannot confirm it
         self._stop_id = 0
+        self._stop_wire = 0
         self._stop_pending = False
         self._stop_sent_at = -1e18
+        self._stop_id_known = False            # the MCU's last_stop_id was known when it was chosen
+        self._mcu_stop_id: int | None = None   # last_stop_id of the latest status
+        self._stop_asked_at = 0.0
+        # host-side UART pacing (LinkConfig.tx_rate): when the bytes written so far leave the wire
+        self._line_free_at = -1e18
+        self._now = 0.0
+        # adaptive stream frames: retransmission rounds per new frame, smoothed, and frame size
+        self._loss = 0.0
+        self._mean_wire = 0.0
         self._boot_count: int | None = None
         self._uploading: _Upload | None = None
         # RX byte window: every byte sent counts until a reply proves the MCU consumed it (or
@@ -190,11 +206,29 @@ class HostLink:
         return self._run_requests
 
     def stop(self) -> int:
-        """Stop now: overtakes everything queued; discards the commands not yet executed."""
-        self._stop_id = self._stop_id % 255 + 1
+        """Stop now: overtakes everything queued; discards the commands not yet executed.
+        Returns the request number that Stopped names. The stop is repeated every
+        ``stop_retry`` until the MCU's answer to it arrives (or a reset is detected)."""
+        self._stop_id += 1
         self._stop_pending = True
-        self._stop_sent_at = -1e18
+        self._stop_asked_at = self._stop_sent_at = -1e18
+        self._choose_stop_wire()
         return self._stop_id
+
+    def _choose_stop_wire(self) -> None:
+        """A wire id (1..255) the MCU cannot report before it has acted on this stop: unlike
+        the last stop id it reported. If none was reported yet, the first status tells."""
+        wire = self._stop_wire % 255 + 1
+        if wire == self._mcu_stop_id:
+            wire = wire % 255 + 1
+        self._stop_wire = wire
+        self._stop_id_known = self._mcu_stop_id is not None
+        self._stop_sent_at = -1e18
+
+    @property
+    def stop_pending(self) -> bool:
+        """A stop was asked for and the MCU has not yet confirmed it."""
+        return self._stop_pending
 
     @property
     def pending(self) -> int:
@@ -215,7 +249,14 @@ class HostLink:
         """Put ``wire`` on the wire after ``out``; returns the byte position after it."""
         out += wire
         self._tx_pos += len(wire)
+        if self.config.tx_rate is not None:
+            self._line_free_at = max(self._line_free_at, self._now) + len(wire) / self.config.tx_rate
         return self._tx_pos
+
+    def _line_ready(self) -> bool:
+        """Sequenced frames go out only while the UART has at most ``tx_lead`` seconds of bytes
+        queued, so that a stop waits behind at most that and one frame (LinkConfig.tx_rate)."""
+        return self.config.tx_rate is None or self._line_free_at - self._now <= self.config.tx_lead
 
     def _prove(self, position: int) -> None:
         """A reply shows the MCU consumed every byte before ``position`` (its ring is FIFO)."""
@@ -227,17 +268,22 @@ class HostLink:
 
     def _data_limit(self) -> int:
         """Bytes sequenced frames may occupy: the advertised ring less room for control frames."""
-        rx = self.identify.rx_capacity  # type: ignore[union-attr]
+        assert self.identify is not None
+        rx = self.identify.rx_capacity
         return max(rx - _CONTROL_RESERVE, rx // 2)
 
     def _fits(self, size: int) -> bool:
         outstanding = self.rx_outstanding
-        return outstanding + size <= self._data_limit() or (outstanding == 0 and size <= self.identify.rx_capacity)  # type: ignore[union-attr]
+        assert self.identify is not None
+        return outstanding + size <= self._data_limit() or (outstanding == 0 and size <= self.identify.rx_capacity)
 
     # ---- the machine ----------------------------------------------------------------------
 
-    def feed(self, data: bytes, now: float) -> tuple[bytes, list[object]]:
-        events: list[object] = []
+    def feed(self, data: bytes, now: float) -> tuple[bytes, list[Event]]:
+        """Bytes that arrived from the MCU at ``now``: returns the bytes to send at once and the
+        events they caused. Bad frames are counted (``stats``) and otherwise ignored."""
+        self._now = now
+        events: list[Event] = []
         out = bytearray()
         for item in self._decoder.feed(data):
             if isinstance(item, FrameError):
@@ -257,16 +303,19 @@ class HostLink:
         out += self._pump(now, events)
         return bytes(out), events
 
-    def poll(self, now: float) -> tuple[bytes, list[object]]:
-        events: list[object] = []
+    def poll(self, now: float) -> tuple[bytes, list[Event]]:
+        """Advance to ``now`` (call it every few ms): returns the bytes due (hellos, pings,
+        stops, new and retransmitted frames) and the events of timers that ran out."""
+        self._now = now
+        events: list[Event] = []
         return self._pump(now, events), events
 
-    def _handle(self, frame: Frame, message: object, now: float, events: list[object], out: bytearray) -> None:
+    def _handle(self, frame: Frame, message: M.Message, now: float, events: list[Event], out: bytearray) -> None:
         if isinstance(message, M.Identify):
             self._on_identify(message, now, events)
             return
         if isinstance(message, M.ResetNotice):
-            self._on_boot(message.boot_count, events)
+            self._on_boot(message.boot_count, events, message.executed)
             self._note_executed(message.executed, events, retained_session=message.retained_session)
             return
         if isinstance(message, M.Status):
@@ -275,10 +324,16 @@ class HostLink:
             if message.last_stop_id in self._stop_marks:
                 self._prove(self._stop_marks[message.last_stop_id])
             if self._boot_count is not None and message.boot_count > self._boot_count:
-                self._on_boot(message.boot_count, events)
+                self._on_boot(message.boot_count, events, message.executed)
                 return
-            if self._stop_pending and message.last_stop_id == self._stop_id:
-                self._stop_done(message.executed, events)
+            self._mcu_stop_id = message.last_stop_id
+            if self._stop_pending:
+                if message.last_stop_id != self._stop_wire:
+                    self._stop_id_known = True     # from now on our id in a status is our answer
+                elif self._stop_id_known:
+                    self._stop_done(message.executed, events)
+                else:                              # maybe an older host's stop: ask again, unmistakably
+                    self._choose_stop_wire()
             if frame.session == self.session and self.session:
                 self._runs_state(message.state, events)
             if frame.session == 0 or frame.session != self.session:
@@ -290,6 +345,12 @@ class HostLink:
                 return
             self._on_ack(message.ack_seq, now, events)
             self._note_executed(message.executed, events)
+            # fast retransmit: a status sent after the oldest frame in flight should have arrived
+            # still expects it, so it (or its nak) was lost: no need to wait for the timer
+            if self._inflight and self._inflight[0].seq == message.ack_seq:
+                guard = 1.5 * (self._srtt if self._srtt is not None else self.config.rto_min)
+                if now - self._inflight[0].sent_at > guard:
+                    self._on_nak(message.ack_seq, now, out)
             return
         if frame.session != self.session or self.session == 0:
             if self.state is HostState.CONNECTED and isinstance(message, M.Nak) and (
@@ -325,7 +386,7 @@ class HostLink:
 
     # ---- handshake, reset and resume ------------------------------------------------------
 
-    def _begin_handshake(self, *, resume: bool, events: list[object] | None = None) -> None:
+    def _begin_handshake(self, *, resume: bool, events: list[Event] | None = None) -> None:
         for item in self._inflight:
             if item.run is not None:   # it may or may not have arrived: never resent blindly
                 self._lost(events, item.run, "unacked", "session changed before the run was acknowledged")
@@ -340,28 +401,28 @@ class HostLink:
         self._resend = 0
         self._next_seq = 0
 
-    def _on_identify(self, identify: object, now: float, events: list[object]) -> None:
+    def _on_identify(self, identify: M.Identify, now: float, events: list[Event]) -> None:
         if self.state is not HostState.HANDSHAKING:
             return
-        if identify.version != VERSION:  # type: ignore[attr-defined]
-            raise VersionMismatchError(VERSION, identify.version)  # type: ignore[attr-defined]
-        if identify.session != self.session:  # type: ignore[attr-defined]
+        if identify.version != VERSION or identify.protocol_major != CONSTANTS["protocol_major"]:
+            raise VersionMismatchError(VERSION, identify.version)
+        if identify.session != self.session:
             return
         if self.session in self._hello_marks:
             self._prove(self._hello_marks[self.session])
-        executed = identify.executed  # type: ignore[attr-defined]
+        executed = identify.executed
         if self._resume:
-            if identify.retained_session not in self._my_sessions:  # type: ignore[attr-defined]
+            if identify.retained_session not in self._my_sessions:
                 raise ResumeError("the MCU rebooted without its retained executed count "
-                                  f"(session {identify.retained_session}); cannot tell which commands ran")  # type: ignore[attr-defined]
+                                  f"(session {identify.retained_session}); cannot tell which commands ran")
             if executed < self.executed or executed > self.sent_index:
                 raise ResumeError(f"the MCU says {executed} commands ran; host knows {self.executed}..{self.sent_index}")
         self.identify = identify
-        if self._boot_count is not None and identify.boot_count > self._boot_count:  # type: ignore[attr-defined]
-            events.append(McuReset(identify.boot_count))  # type: ignore[attr-defined]
+        if self._boot_count is not None and identify.boot_count > self._boot_count:
+            events.append(McuReset(identify.boot_count, identify.executed))
             self._reset_seen = True
             self._runs_reset(events)            # a reset seen first as a lost session
-        self._boot_count = identify.boot_count  # type: ignore[attr-defined]
+        self._boot_count = identify.boot_count
         self.state = HostState.CONNECTED
         self._note_executed(executed, events)
         self._rewind_to_executed(events)
@@ -370,7 +431,7 @@ class HostLink:
         self._last_rx = now                    # from here on, silence means a lost link
         events.append(Connected(identify, self._resume))
 
-    def _rewind_to_executed(self, events: list[object]) -> None:
+    def _rewind_to_executed(self, events: list[Event]) -> None:
         """Forget everything in flight; resend commands from the executed index on."""
         self._inflight.clear()
         self._resend = 0
@@ -386,13 +447,13 @@ class HostLink:
             self._outbox.appendleft(self._uploading)
             self._uploading = None
 
-    def _on_boot(self, boot_count: int, events: list[object]) -> None:
+    def _on_boot(self, boot_count: int, events: list[Event], executed: int | None = None) -> None:
         if self._boot_count is not None and boot_count <= self._boot_count:
             return
         if self._boot_count is None and self.state is not HostState.CONNECTED:
             return
         self._boot_count = boot_count
-        events.append(McuReset(boot_count))
+        events.append(McuReset(boot_count, executed))
         self._reset_seen = True
         self._runs_reset(events)
         if self._stop_pending:
@@ -400,17 +461,17 @@ class HostLink:
         if self.identify is not None:
             self._begin_handshake(resume=True, events=events)
 
-    def _lost(self, events: list[object] | None, run: _Run, stage: str, reason: str) -> None:
+    def _lost(self, events: list[Event] | None, run: _Run, stage: str, reason: str) -> None:
         if events is not None:
             events.append(RunLost(run.request, run.program_crc, stage, reason))
 
-    def _runs_reset(self, events: list[object]) -> None:
+    def _runs_reset(self, events: list[Event]) -> None:
         """A reset ends every program run: report each one the host was following."""
         for run in self._runs:
             self._lost(events, run, "running" if run.started else "acked", "MCU reset")
         self._runs.clear()
 
-    def _runs_state(self, state: int, events: list[object]) -> None:
+    def _runs_state(self, state: int, events: list[Event]) -> None:
         if not self._runs:
             return
         run = self._runs[0]
@@ -421,13 +482,13 @@ class HostLink:
             self._runs.pop(0)
             events.append(RunFinished(run.request, run.program_crc))
 
-    def _lose_session(self, reason: str, events: list[object]) -> None:
+    def _lose_session(self, reason: str, events: list[Event]) -> None:
         events.append(SessionLost(reason))
         if self._stop_pending:
             return
         self._begin_handshake(resume=True, events=events)
 
-    def _stop_done(self, executed: int, events: list[object]) -> None:
+    def _stop_done(self, executed: int, events: list[Event]) -> None:
         self._stop_pending = False
         self._note_executed(executed, events)
         discarded = self.queued_index - self.executed
@@ -451,7 +512,7 @@ class HostLink:
 
     # ---- acks and retransmission ----------------------------------------------------------
 
-    def _note_executed(self, executed: int, events: list[object], retained_session: int | None = None) -> None:
+    def _note_executed(self, executed: int, events: list[Event], retained_session: int | None = None) -> None:
         if retained_session is not None and retained_session not in self._my_sessions:
             return
         executed = min(executed, self.sent_index if self.state is HostState.CONNECTED else self.queued_index)
@@ -462,7 +523,7 @@ class HostLink:
                 self._commands.popleft()
                 self._base += 1
 
-    def _on_ack(self, ack_seq: int, now: float, events: list[object]) -> None:
+    def _on_ack(self, ack_seq: int, now: float, events: list[Event]) -> None:
         if not self._inflight:
             return
         mod = self.config.seq_mod
@@ -474,6 +535,8 @@ class HostLink:
             newest = self._inflight.popleft()
             if newest.run is not None:
                 self._runs.append(newest.run)
+            if not newest.retransmitted:
+                self._note_delivered(len(newest.wire))
         assert newest is not None
         self._resend = max(0, self._resend - count)
         # some copy of ``newest`` was consumed, so everything before its first copy was too
@@ -491,7 +554,16 @@ class HostLink:
             self._srtt = 0.875 * self._srtt + 0.125 * rtt
         self._rto = min(max(self._srtt + 4 * self._rttvar, self.config.rto_min), self.config.rto_max)
 
+    def _note_delivered(self, size: int) -> None:
+        alpha = self.config.loss_smoothing
+        self._loss -= alpha * self._loss
+        self._mean_wire += alpha * (size - self._mean_wire) if self._mean_wire else size
+
+    def _note_loss(self) -> None:
+        self._loss += self.config.loss_smoothing * (1.0 - self._loss)
+
     def _on_nak(self, expected: int, now: float, out: bytearray) -> None:
+        """Go back to ``expected``: a nak named it, or a status showed nothing after it arrived."""
         if not self._inflight:
             return
         mod = self.config.seq_mod
@@ -515,10 +587,11 @@ class HostLink:
         the rest follows (in order, before any new frame) as replies free room."""
         self._timer_at = now
         self._resend = 0
+        self._note_loss()
         self._resend_some(now, out)
 
     def _resend_some(self, now: float, out: bytearray) -> None:
-        while self._resend < len(self._inflight):
+        while self._resend < len(self._inflight) and self._line_ready():
             item = self._inflight[self._resend]
             if not self._fits(len(item.wire)):
                 return
@@ -530,19 +603,22 @@ class HostLink:
 
     # ---- output ---------------------------------------------------------------------------
 
-    def _pump(self, now: float, events: list[object]) -> bytes:
+    def _pump(self, now: float, events: list[Event]) -> bytes:
         out = bytearray()
         cfg = self.config
         if (self.link_up and self._last_rx is not None
                 and now - self._last_rx >= cfg.link_lost_misses * cfg.heartbeat_interval):
             self.link_up = False
             events.append(LinkLost(now - self._last_rx))
-        if self._stop_pending and now - self._stop_sent_at >= self.rto:
-            end = self._emit(out, encode_frame(M.to_frame(M.Stop(self._stop_id), session=self.session)))
-            self._stop_marks.setdefault(self._stop_id, end)
-            self._stop_sent_at = now
+        if self._stop_pending and now - self._stop_sent_at >= cfg.stop_retry:
+            wire = encode_frame(M.to_frame(M.Stop(self._stop_wire), session=self.session))
+            # never more than the ring holds: a stop copy that would overflow it waits for a reply
+            if self.identify is None or self.rx_outstanding + len(wire) <= self.identify.rx_capacity:
+                end = self._emit(out, wire)
+                self._stop_marks.setdefault(self._stop_wire, end)
+                self._stop_sent_at = now
         if self.state is HostState.HANDSHAKING:
-            if now - self._hello_at >= min(cfg.rto_initial * 2 ** min(self._hello_tries, 8), cfg.rto_max):
+            if now - self._hello_at >= cfg.rto_initial:
                 if cfg.handshake_attempts is not None and self._hello_tries >= cfg.handshake_attempts:
                     raise ProtocolTimeoutError(f"no identify after {self._hello_tries} hellos")
                 flags = RESUME if self._resume else 0
@@ -556,12 +632,12 @@ class HostLink:
             return bytes(out)
         if self._inflight and now - self._timer_at >= self.rto:
             self.stats["timeouts"] += 1
-            self._backoff = min(self._backoff * 2, 64)
+            self._backoff = min(self._backoff * 2, cfg.rto_backoff_max)
             self._retransmit(now, out)
         else:
             self._resend_some(now, out)
-        blocked = self._resend < len(self._inflight)
-        if not self._stop_pending and not blocked:
+        blocked = self._resend < len(self._inflight) and self._line_ready()
+        if not self._stop_pending and self._resend == len(self._inflight):
             blocked = self._fill_window(now, out)
         # window blocked by bytes no reply has accounted for (lost on the line, or the MCU is
         # slow): a ping probes, its status echo proves everything before it consumed
@@ -583,12 +659,14 @@ class HostLink:
         """Send new sequenced frames; True when the RX byte window (not credit) stopped it."""
         ident = self.identify
         assert ident is not None
-        while self._outbox and len(self._inflight) < self.config.window:
+        while self._outbox and len(self._inflight) < self.config.window and self._line_ready():
             head = self._outbox[0]
+            message: M.Message
             if isinstance(head, _StreamTo):
-                message, count = self._next_batch(head.end, ident)
-                if message is None:
+                batch, count = self._next_batch(head.end, ident)
+                if batch is None:
                     return False
+                message = batch
             elif isinstance(head, _Upload):
                 self._outbox.popleft()
                 self._uploading = head
@@ -598,7 +676,6 @@ class HostLink:
                 message, count = M.Run(head.program_crc, head.flags), 0
             else:
                 message, count = head, 0
-            assert isinstance(message, M.Message)
             wire = encode_frame(M.to_frame(message, seq=self._next_seq, session=self.session))
             if not self._fits(len(wire)):
                 return True
@@ -618,9 +695,9 @@ class HostLink:
             self.stats["sent_frames"] += 1
         return False
 
-    def _next_batch(self, end: int, ident: object) -> tuple[object | None, int]:
-        credit = ident.stream_capacity - (self.sent_index - self.executed)  # type: ignore[attr-defined]
-        room = self._tail_room(M.Stream)
+    def _next_batch(self, end: int, ident: M.Identify) -> tuple[M.Stream | None, int]:
+        credit = ident.stream_capacity - (self.sent_index - self.executed)
+        room = min(self._tail_room(M.Stream), self._adaptive_tail())
         body = bytearray()
         index = self.sent_index
         while index < end and index - self.sent_index < min(credit, self.config.stream_batch_max):
@@ -633,14 +710,26 @@ class HostLink:
             return None, 0
         return M.Stream(self.sent_index, bytes(body)), index - self.sent_index
 
-    def _tail_room(self, cls: object) -> int:
+    def _adaptive_tail(self) -> int:
+        """Command bytes per stream frame that maximise goodput at the measured loss: with a
+        per-byte error rate p (from the smoothed retransmission rate and frame size), a frame
+        of L wire bytes carrying L - O command bytes gets through with (1 - p)**L, which is
+        best at L = (O + sqrt(O**2 + 4*O/q)) / 2, q = -ln(1 - p) (O: frame overhead)."""
+        if not self.config.adaptive_frames or self._loss < 1e-3 or self._mean_wire <= 0:
+            return MAX_PAYLOAD
+        q = -math.log(1.0 - min(self._loss, 0.95)) / self._mean_wire
+        overhead = _FRAME_OVERHEAD + M.Stream.DEF.fixed_size
+        best = (overhead + math.sqrt(overhead * overhead + 4 * overhead / q)) / 2
+        return max(self.config.min_stream_tail, int(best) - overhead)
+
+    def _tail_room(self, cls: type[M.Message]) -> int:
         """Tail bytes a frame of ``cls`` may carry so that the frame fits the byte window."""
-        fixed = cls.DEF.fixed_size  # type: ignore[attr-defined]
+        fixed = cls.DEF.fixed_size
         return min(MAX_PAYLOAD - fixed, self._data_limit() - fixed - _FRAME_OVERHEAD)
 
     def _expand_upload(self, upload: _Upload) -> None:
         program, size = upload.program, max(1, min(self.config.chunk_size, self._tail_room(M.UploadChunk)))
-        items: list[object] = [M.UploadBegin(len(program), crc32(program))]
+        items: list[_Outgoing] = [M.UploadBegin(len(program), crc32(program))]
         items += [M.UploadChunk(o, program[o:o + size]) for o in range(0, len(program), size)]
         items.append(M.UploadCommit(crc32(program)))
         for item in reversed(items):

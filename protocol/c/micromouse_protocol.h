@@ -13,7 +13,7 @@
 #include <stdint.h>
 
 /* ---- version and constants ----------------------------------------------------------- */
-#define MM_PROTOCOL_VERSION 0xE236D0F5UL  /* definitions hash, exchanged in hello/identify */
+#define MM_PROTOCOL_VERSION 0x7C2BA738UL  /* definitions hash, exchanged in hello/identify */
 #define MM_PROTOCOL_MAJOR 1u
 #define MM_SEQ_BITS 8u
 #define MM_MAX_PAYLOAD 240u
@@ -24,7 +24,7 @@
 #define MM_STATUS_INTERVAL_MS 200u
 #define MM_HEARTBEAT_INTERVAL_MS 250u
 #define MM_HOST_TIMEOUT_MS 1000u
-#define MM_RTO_MIN_MS 100u
+#define MM_RTO_MIN_MS 25u
 #define MM_RTO_MAX_MS 2000u
 #define MM_RTO_INITIAL_MS 250u
 #define MM_NAK_HOLDOFF_MS 20u
