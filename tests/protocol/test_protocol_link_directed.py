@@ -3,7 +3,7 @@ missed a real double-execution bug, so each case is pinned down by hand here."""
 
 import pytest
 
-from link_harness import Wire, split_frames
+from protocol.channel import Wire, split_frames
 from protocol import messages as M
 from protocol.definitions import ERROR_CODES, STATES, VERSION
 from protocol.errors import OpcodeError, ProtocolError, ResumeError, VersionMismatchError
