@@ -90,6 +90,7 @@ class McuLink:
         self.boot_count, self.executed, self.retained_session = retained
         self.boot_count += 1
         self._retain()
+        self.counted_for = self.retained_session   # identify.retained_session (see _hello)
         self.cause = cause
         self.session = 0
         self.state = McuState.NO_SESSION
@@ -313,8 +314,14 @@ class McuLink:
             self.session = saved
             return
         if hello.session != self.session:
-            if not hello.flags & RESUME:
+            # identify names the session the executed count belongs to: with RESUME the one
+            # retained before this hello (0 after a cold boot: the host must not guess), else
+            # the new session, whose stream starts at 0
+            if hello.flags & RESUME:
+                self.counted_for = self.retained_session
+            else:
                 self.executed = 0
+                self.counted_for = hello.session
             self.buffer.clear()
             self.received = self.executed   # a running program keeps running
             self.session = hello.session
@@ -330,7 +337,7 @@ class McuLink:
         self._queue(M.Identify(self.version, CONSTANTS["protocol_major"], self.session,
                                self.mcu.firmware_version, self.boot_count, self.mcu.stream_capacity,
                                self.mcu.rx_capacity, self.mcu.program_capacity,
-                               int(self.link.host_timeout * _MS), self.executed, self.retained_session))
+                               int(self.link.host_timeout * _MS), self.executed, self.counted_for))
 
     def _act(self, message: M.Message, now: float) -> None:
         ref = message.ID
