@@ -82,6 +82,7 @@ class McuConfig:
     # that does not fit evicts queued telemetry. A newer ack or status replaces a queued one.
     tx_rate: float | None = None
     tx_capacity: int = 512
+    tx_lead: float = 0.002
 
 
 class McuState(IntEnum):

@@ -156,12 +156,13 @@ class McuLink:
         return sum(len(w) for _, w in self._tx_control) + sum(len(w) for w in self._tx_telemetry)
 
     def _flush(self, now: float) -> bytes:
-        """What the UART takes now: everything when unpaced, else frames while the line is free."""
+        """What the UART takes now: everything when unpaced, else frames while at most
+        ``tx_lead`` seconds of bytes wait for the line (the UART's DMA or FIFO)."""
         self.tx_peak = max(self.tx_peak, self._tx_bytes())
         out = bytearray()
         rate = self.mcu.tx_rate
         while self._tx_control or self._tx_telemetry:
-            if rate is not None and self._tx_free_at > now:
+            if rate is not None and self._tx_free_at - now > self.mcu.tx_lead:
                 break
             wire = self._tx_control.popleft()[1] if self._tx_control else self._tx_telemetry.popleft()
             out += wire
