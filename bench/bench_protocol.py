@@ -8,8 +8,14 @@
   flipped frame followed by a good one, so the same pass counts next-frame losses), and under
   random 2..8-bit flips and structural faults (truncation, byte drop/insert, lost delimiter,
   spliced frames);
-* goodput in commands per second of virtual time over the channel model, 115200 and 921600
-  baud, byte error rates 0, 0.1 % and 1 %.
+* goodput in commands per second of virtual time over the channel model (protocol/channel.py):
+  115200 baud, 1 ms latency, byte error rates 0, 0.1, 1 and 2 % (faulty bytes 60 % bit flips,
+  20 % dropped, 20 % inserted), exactly-once checked in every run, with the longest pause and
+  link-lost events; and with telemetry on;
+* stop latency (p50/p99/max) from ``stop()`` to the MCU acting on it, while streaming, at the
+  same error rates.
+
+``--link-only`` runs just the last two (about a minute).
 """
 
 from __future__ import annotations
@@ -27,7 +33,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from protocol import messages as M  # noqa: E402
 from protocol.channel import Line, Simulation  # noqa: E402
 from protocol.frames import Frame, FrameDecoder, decode_frame, encode_frame  # noqa: E402
-from protocol.link import HostLink, LinkConfig, McuConfig, McuLink  # noqa: E402
+from protocol.events import Executed, LinkLost  # noqa: E402
+from protocol.host import HostLink  # noqa: E402
+from protocol.config import LinkConfig, McuConfig  # noqa: E402
+from protocol.mcu import McuLink  # noqa: E402
 from protocol.opcodes import Motion, encode_motion  # noqa: E402
 
 TYPICAL = [Motion("F", 1), Motion("F", 2), Motion("F", 3), Motion("L"), Motion("R"), Motion("FS90L"),
@@ -157,28 +166,82 @@ def random_faults(trials: int) -> dict:
     return {"trials_each": trials, "multi_bit_false_accepts": multi, "structural_false_accepts": structural}
 
 
-def goodput(baud: int, ber: float, commands: int, latency: float = 0.0) -> dict:
-    rng = random.Random(5)
-    config = LinkConfig(handshake_attempts=None)
+FAULT_MIX = (0.6, 0.2, 0.2)      # of the faulty bytes: bit flips, dropped bytes, inserted bytes
+BAUD, LATENCY = 115200, 0.001
+BERS = (0.0, 0.001, 0.01, 0.02)
+
+
+def _link(ber: float, seed: int, *, telemetry: bool = False) -> tuple[HostLink, McuLink, Simulation]:
+    rate = BAUD / 10
+    config = LinkConfig(handshake_attempts=None, tx_rate=rate)
     host = HostLink(config)
-    mcu = McuLink(config, McuConfig(stream_capacity=128, rx_capacity=1024, telemetry=False))
-    sim = Simulation(host, mcu, Line(baud, latency, ber, random.Random(6)),
-                     Line(baud, latency, ber, random.Random(7)), keep_events=False)
+    mcu = McuLink(config, McuConfig(stream_capacity=128, rx_capacity=1024, telemetry=telemetry, tx_rate=rate))
+    sim = Simulation(host, mcu, Line(BAUD, LATENCY, ber, random.Random(seed), FAULT_MIX),
+                     Line(BAUD, LATENCY, ber, random.Random(seed + 1), FAULT_MIX), keep_events=False)
     host.connect()
-    sim.run_until(1.0, stop_when=lambda s: host.state == "connected")
-    host.stream([rng.choice(TYPICAL) for _ in range(commands)])
+    sim.run_until(30.0, stop_when=lambda s: host.state == "connected")
+    return host, mcu, sim
+
+
+def goodput(ber: float, commands: int, *, telemetry: bool = False, seed: int = 6) -> dict:
+    """Stream ``commands`` through the noisy line; exactly-once checked; the longest pause is
+    the longest virtual time with no command reported executed."""
+    rng = random.Random(5)
+    sent = [encode_motion(rng.choice(TYPICAL)) for _ in range(commands)]
+    host, mcu, sim = _link(ber, seed, telemetry=telemetry)
+    progress: list[float] = []
+    link_lost = [0]
+
+    def watch(events, now):
+        for e in events:
+            if isinstance(e, Executed):
+                progress.append(now)
+            elif isinstance(e, LinkLost):
+                link_lost[0] += 1
+    sim.on_events = watch
+    host.stream(sent)
     t0 = sim.now
     sim.run_until(t0 + 600, stop_when=lambda s: host.executed >= commands)
-    ok = [e.raw for e in mcu.log if e.source == "stream"] == [c for c in host_commands(rng, commands)]
-    return {"baud": baud, "byte_error_rate": ber, "latency_ms": latency * 1000, "commands": commands,
-            "executed": host.executed, "exactly_once_in_order": ok,
-            "virtual_s": round(sim.now - t0, 3), "commands_per_s": round(host.executed / (sim.now - t0)),
-            "retransmits": host.stats["retransmits"], "timeouts": host.stats["timeouts"]}
+    log = [(e.index, e.raw) for e in mcu.log if e.source == "stream"]
+    marks = [t0] + progress + [sim.now]
+    elapsed = sim.now - t0
+    return {"byte_error_rate": ber, "telemetry": telemetry, "commands": commands, "executed": host.executed,
+            "exactly_once_in_order": log == list(enumerate(sent)),
+            "virtual_s": round(elapsed, 3), "commands_per_s": round(host.executed / elapsed),
+            "longest_pause_s": round(max(b - a for a, b in zip(marks, marks[1:])), 3),
+            "link_lost": link_lost[0], "retransmits": host.stats["retransmits"],
+            "timeouts": host.stats["timeouts"], "naks": host.stats["naks"],
+            "telemetry_dropped": mcu.telemetry_dropped}
 
 
-def host_commands(rng: random.Random, n: int) -> list[bytes]:
-    again = random.Random(5)
-    return [encode_motion(again.choice(TYPICAL)) for _ in range(n)]
+def stop_latency(ber: float, trials: int, seed: int = 11) -> dict:
+    """From ``stop()`` to the MCU acting on it (its handler ran), while a stream is flowing;
+    each trial then waits for Stopped and streams again (a new session, with RESUME)."""
+    rng = random.Random(seed)
+    host, mcu, sim = _link(ber, seed)
+    latencies: list[float] = []
+    ran: dict[int, bytes] = {}
+    for _ in range(trials):
+        batch = [encode_motion(rng.choice(TYPICAL)) for _ in range(3000)]
+        for index, raw in zip(host.stream(batch), batch):
+            ran[index] = raw
+        sim.run_until(sim.now + rng.uniform(0.02, 0.2))
+        before = mcu.last_stop_id, len(mcu.log)
+        host.stop()
+        asked = sim.now
+        sim.run_until(asked + 30, stop_when=lambda s: mcu.last_stop_id == host._stop_wire
+                      and mcu.last_stop_id != before[0])
+        latencies.append(sim.now - asked)
+        sim.run_until(sim.now + 30, stop_when=lambda s: not host.stop_pending)
+    log = [(e.index, e.raw) for e in mcu.log if e.source == "stream"]
+    ok = [i for i, _ in log] == list(range(len(log))) and all(ran[i] == raw for i, raw in log)
+    latencies.sort()
+
+    def pct(q: float) -> float:
+        return round(1000 * latencies[min(len(latencies) - 1, int(q * len(latencies)))], 1)
+    return {"byte_error_rate": ber, "trials": trials, "p50_ms": pct(0.5), "p99_ms": pct(0.99),
+            "max_ms": round(1000 * latencies[-1], 1), "exactly_once_in_order": ok,
+            "executed": host.executed}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -188,35 +251,48 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--flips", type=int, metavar="N",
                         help="single-bit flips to try (default 10.5 M, 0.3 M with --quick); "
                              "31 M with no false accept bounds the rate below 1e-7 at 95%%")
+    parser.add_argument("--link-only", action="store_true", help="only goodput and stop latency")
     args = parser.parse_args(argv)
     q = args.quick
-    report: dict = {"throughput": throughput(q), "efficiency": efficiency()}
-    report["single_bit_flips"] = single_bit_flips(args.flips or (300_000 if q else 10_500_000))
-    report["random_faults"] = random_faults(20_000 if q else 1_000_000)
-    report["goodput"] = [goodput(baud, ber, 5000 if q else 20000, lat)
-                         for baud in (115200, 921600) for ber in (0.0, 0.001, 0.01) for lat in (0.0, 0.016)]
+    report: dict = {}
+    if not args.link_only:
+        report = {"throughput": throughput(q), "efficiency": efficiency()}
+        report["single_bit_flips"] = single_bit_flips(args.flips or (300_000 if q else 10_500_000))
+        report["random_faults"] = random_faults(20_000 if q else 1_000_000)
+    n = 5000 if q else 20000
+    report["goodput"] = [goodput(ber, n) for ber in BERS] + [goodput(ber, n, telemetry=True) for ber in (0.0, 0.01)]
+    report["stop_latency"] = [stop_latency(ber, 50 if q else 200) for ber in BERS]
     if args.json:
         print(json.dumps(report, indent=1))
         return 0
-    t = report["throughput"]
-    print(f"throughput ({t['frames']} stream frames of 32 commands, {t['wire_bytes']} wire bytes, median of 5)")
-    print(f"  frame encode {t['encode_frame_MBps']} MB/s, decode {t['decode_frame_MBps']} MB/s;"
-          f" message+frame encode {t['encode_message_MBps']} MB/s, decode {t['decode_message_MBps']} MB/s")
-    print("wire efficiency (stream message)")
-    for row in report["efficiency"]:
-        print(f"  {row['commands']:>2} commands: {row['command_bytes']:>2} command bytes, {row['wire_bytes']:>2} wire"
-              f" bytes: commands/wire {row['command_efficiency']:.3f}, payload/wire {row['payload_efficiency']:.3f}")
-    s = report["single_bit_flips"]
-    print(f"exhaustive single-bit flips: {s['flips']} flips over {s['frames']} frames: {s['false_accepts']} false"
-          f" accepts (rate {s['rate_bound_95']}), next good frame lost {s['next_frame_lost']} times ({s['seconds']} s)")
-    r = report["random_faults"]
-    print(f"random faults, {r['trials_each']} trials each: 2..8-bit flips {r['multi_bit_false_accepts']} false accepts,"
-          f" structural {r['structural_false_accepts']}")
-    print("goodput (virtual time, telemetry off; stream capacity 128, rx 1024 B)")
-    print("    baud   BER  lat ms  cmds/s  retx  timeouts  exactly-once")
+    if not args.link_only:
+        t = report["throughput"]
+        print(f"throughput ({t['frames']} stream frames of 32 commands, {t['wire_bytes']} wire bytes, median of 5)")
+        print(f"  frame encode {t['encode_frame_MBps']} MB/s, decode {t['decode_frame_MBps']} MB/s;"
+              f" message+frame encode {t['encode_message_MBps']} MB/s, decode {t['decode_message_MBps']} MB/s")
+        print("wire efficiency (stream message)")
+        for row in report["efficiency"]:
+            print(f"  {row['commands']:>2} commands: {row['command_bytes']:>2} command bytes, {row['wire_bytes']:>2} wire"
+                  f" bytes: commands/wire {row['command_efficiency']:.3f}, payload/wire {row['payload_efficiency']:.3f}")
+        s = report["single_bit_flips"]
+        print(f"exhaustive single-bit flips: {s['flips']} flips over {s['frames']} frames: {s['false_accepts']} false"
+              f" accepts (rate {s['rate_bound_95']}), next good frame lost {s['next_frame_lost']} times ({s['seconds']} s)")
+        r = report["random_faults"]
+        print(f"random faults, {r['trials_each']} trials each: 2..8-bit flips {r['multi_bit_false_accepts']} false accepts,"
+              f" structural {r['structural_false_accepts']}")
+    print(f"goodput ({BAUD} baud, {LATENCY * 1000:.0f} ms latency, faulty bytes {FAULT_MIX[0]:.0%} flips /"
+          f" {FAULT_MIX[1]:.0%} drops / {FAULT_MIX[2]:.0%} inserts; virtual time; stream capacity 128, rx 1024 B)")
+    clean = report["goodput"][0]["commands_per_s"]
+    print("    BER  telemetry  cmds/s  of clean  longest pause s  link lost  retx  timeouts  exactly-once")
     for g in report["goodput"]:
-        print(f"  {g['baud']:>6} {g['byte_error_rate']:>5} {g['latency_ms']:>6.0f} {g['commands_per_s']:>7}"
-              f" {g['retransmits']:>5} {g['timeouts']:>9}  {g['exactly_once_in_order']}")
+        print(f"  {g['byte_error_rate']:>5} {str(g['telemetry']):>10} {g['commands_per_s']:>7} {g['commands_per_s'] / clean:>9.0%}"
+              f" {g['longest_pause_s']:>16} {g['link_lost']:>10} {g['retransmits']:>5} {g['timeouts']:>9}"
+              f"  {g['exactly_once_in_order']}")
+    print("stop latency, stop() to the MCU acting, while streaming")
+    print("    BER  trials  p50 ms  p99 ms  max ms  exactly-once")
+    for g in report["stop_latency"]:
+        print(f"  {g['byte_error_rate']:>5} {g['trials']:>7} {g['p50_ms']:>7} {g['p99_ms']:>7} {g['max_ms']:>7}"
+              f"  {g['exactly_once_in_order']}")
     return 0
 
 

@@ -45,7 +45,8 @@ class LinkConfig:
     # stream frames shrink when the measured loss is high (SPEC.md section 5, frame size)
     adaptive_frames: bool = True
     min_stream_tail: int = 8
-    loss_smoothing: float = 1 / 16
+    gbn_waste: float = 2.0         # frames a loss costs beyond itself (go-back-N), for sizing
+    error_window: int = 20_000     # bytes received over which the byte error rate is measured
 
     @property
     def seq_mod(self) -> int:

@@ -19,7 +19,7 @@ SPEC.md has the rules in full; in short:
 
 from __future__ import annotations
 
-import math
+import functools
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
@@ -44,6 +44,17 @@ _FRAME_OVERHEAD = 11   # header 4, CRC 4, one COBS code byte (bodies under 254 b
 # room kept free in the MCU's RX ring for unsequenced frames: a stop, a hello and two pings
 _CONTROL_RESERVE = sum(len(encode_frame(M.to_frame(m, session=255))) for m in (
     M.Stop(255), M.Hello(VERSION, 255, 255, 255), M.Ping(0xFFFFFFFF), M.Ping(0xFFFFFFFF)))
+
+
+@functools.lru_cache(maxsize=512)
+def _best_tail(p: float, waste: float, least: int) -> int:
+    """See HostLink._adaptive_tail."""
+    overhead = _FRAME_OVERHEAD + M.Stream.DEF.fixed_size
+
+    def goodput(n: int) -> float:
+        arrives = (1.0 - p) ** (overhead + n)
+        return n / (overhead + n) * arrives / (1.0 + (1.0 - arrives) * waste)
+    return max(range(least, MAX_PAYLOAD - M.Stream.DEF.fixed_size + 1), key=goodput)
 
 
 def _one_command(command: Motion | bytes) -> bytes:
@@ -144,8 +155,10 @@ class HostLink:
         self._line_free_at = -1e18
         self._now = 0.0
         # adaptive stream frames: retransmission rounds per new frame, smoothed, and frame size
-        self._loss = 0.0
-        self._mean_wire = 0.0
+        # byte error rate measured on the line from the MCU (bad pieces per byte received),
+        # decayed so that it follows a changing line; a UART's two directions share the noise
+        self._rx_bytes = 0.0
+        self._rx_bad = 0.0
         self._boot_count: int | None = None
         self._uploading: _Upload | None = None
         # RX byte window: every byte sent counts until a reply proves the MCU consumed it (or
@@ -153,6 +166,7 @@ class HostLink:
         self._tx_pos = 0                       # bytes this host has put on the wire
         self._floor = 0                        # bytes proven consumed (or lost) by the MCU
         self._ping_marks: dict[int, int] = {}  # ping stamp -> byte position after it
+        self._ping_times: dict[int, float] = {}  # ping stamp -> when it was sent (RTT samples)
         self._hello_marks: dict[int, int] = {}  # session -> position after its first hello
         self._stop_marks: dict[int, int] = {}  # stop id -> position after its first stop
         self._stamp = 0
@@ -285,9 +299,14 @@ class HostLink:
         self._now = now
         events: list[Event] = []
         out = bytearray()
+        if self._rx_bytes > self.config.error_window:      # decay: recent bytes count most
+            self._rx_bytes /= 2
+            self._rx_bad /= 2
+        self._rx_bytes += len(data)
         for item in self._decoder.feed(data):
             if isinstance(item, FrameError):
                 self.stats["bad_frames"] += 1
+                self._rx_bad += 1
                 continue
             try:
                 message = M.from_frame(item)
@@ -319,6 +338,13 @@ class HostLink:
             self._note_executed(message.executed, events, retained_session=message.retained_session)
             return
         if isinstance(message, M.Status):
+            if message.stamp in self._ping_times:
+                # a unique stamp: an RTT sample with no retransmission ambiguity (go-back-N at
+                # high loss retransmits nearly every frame, and Karn's rule then samples none).
+                # A periodic status repeats the last stamp, so a late echo is no sample.
+                rtt = now - self._ping_times.pop(message.stamp)
+                if rtt < self.config.status_interval / 4:
+                    self._sample_rtt(rtt)
             if message.stamp in self._ping_marks:
                 self._prove(self._ping_marks[message.stamp])
             if message.last_stop_id in self._stop_marks:
@@ -410,6 +436,8 @@ class HostLink:
             return
         if self.session in self._hello_marks:
             self._prove(self._hello_marks[self.session])
+        if self._hello_tries == 1 and self._srtt is None:
+            self._sample_rtt(now - self._hello_at)     # the first RTT sample: an unrepeated hello
         executed = identify.executed
         if self._resume:
             if identify.retained_session not in self._my_sessions:
@@ -535,8 +563,6 @@ class HostLink:
             newest = self._inflight.popleft()
             if newest.run is not None:
                 self._runs.append(newest.run)
-            if not newest.retransmitted:
-                self._note_delivered(len(newest.wire))
         assert newest is not None
         self._resend = max(0, self._resend - count)
         # some copy of ``newest`` was consumed, so everything before its first copy was too
@@ -554,13 +580,10 @@ class HostLink:
             self._srtt = 0.875 * self._srtt + 0.125 * rtt
         self._rto = min(max(self._srtt + 4 * self._rttvar, self.config.rto_min), self.config.rto_max)
 
-    def _note_delivered(self, size: int) -> None:
-        alpha = self.config.loss_smoothing
-        self._loss -= alpha * self._loss
-        self._mean_wire += alpha * (size - self._mean_wire) if self._mean_wire else size
-
-    def _note_loss(self) -> None:
-        self._loss += self.config.loss_smoothing * (1.0 - self._loss)
+    @property
+    def byte_error_rate(self) -> float:
+        """Bad frames per byte received from the MCU, recent bytes weighted most."""
+        return self._rx_bad / self._rx_bytes if self._rx_bytes else 0.0
 
     def _on_nak(self, expected: int, now: float, out: bytearray) -> None:
         """Go back to ``expected``: a nak named it, or a status showed nothing after it arrived."""
@@ -587,7 +610,6 @@ class HostLink:
         the rest follows (in order, before any new frame) as replies free room."""
         self._timer_at = now
         self._resend = 0
-        self._note_loss()
         self._resend_some(now, out)
 
     def _resend_some(self, now: float, out: bytearray) -> None:
@@ -641,7 +663,8 @@ class HostLink:
             blocked = self._fill_window(now, out)
         # window blocked by bytes no reply has accounted for (lost on the line, or the MCU is
         # slow): a ping probes, its status echo proves everything before it consumed
-        probe = blocked and self.rx_outstanding > 0 and now - self._probe_at >= self.rto
+        probe_every = self.config.rto_min
+        probe = blocked and self.rx_outstanding > 0 and now - self._probe_at >= probe_every
         if probe or now - self._last_ping >= cfg.heartbeat_interval:
             self._ping(now, out)
             if probe:
@@ -653,6 +676,9 @@ class HostLink:
         self._stamp = max(int(now * _MS), self._stamp + 1) & 0xFFFFFFFF or 1
         end = self._emit(out, encode_frame(M.to_frame(M.Ping(self._stamp), session=self.session)))
         self._ping_marks[self._stamp] = end
+        if len(self._ping_times) > 16:
+            self._ping_times.clear()
+        self._ping_times[self._stamp] = now
         self._last_ping = now
 
     def _fill_window(self, now: float, out: bytearray) -> bool:
@@ -711,16 +737,15 @@ class HostLink:
         return M.Stream(self.sent_index, bytes(body)), index - self.sent_index
 
     def _adaptive_tail(self) -> int:
-        """Command bytes per stream frame that maximise goodput at the measured loss: with a
-        per-byte error rate p (from the smoothed retransmission rate and frame size), a frame
-        of L wire bytes carrying L - O command bytes gets through with (1 - p)**L, which is
-        best at L = (O + sqrt(O**2 + 4*O/q)) / 2, q = -ln(1 - p) (O: frame overhead)."""
-        if not self.config.adaptive_frames or self._loss < 1e-3 or self._mean_wire <= 0:
+        """Command bytes per stream frame that maximise goodput at the measured byte error
+        rate p (``byte_error_rate``, measured on frames from the MCU): a frame of L = O + n
+        wire bytes (O: frame overhead) carrying n command bytes arrives with s = (1 - p)**L,
+        and under go-back-N each loss also costs about ``gbn_waste`` frames already sent
+        behind it, so n maximises n / L * s / (1 + (1 - s) * gbn_waste)."""
+        p = self.byte_error_rate
+        if not self.config.adaptive_frames or p < 1e-4:
             return MAX_PAYLOAD
-        q = -math.log(1.0 - min(self._loss, 0.95)) / self._mean_wire
-        overhead = _FRAME_OVERHEAD + M.Stream.DEF.fixed_size
-        best = (overhead + math.sqrt(overhead * overhead + 4 * overhead / q)) / 2
-        return max(self.config.min_stream_tail, int(best) - overhead)
+        return _best_tail(round(min(p, 0.5), 4), self.config.gbn_waste, self.config.min_stream_tail)
 
     def _tail_room(self, cls: type[M.Message]) -> int:
         """Tail bytes a frame of ``cls`` may carry so that the frame fits the byte window."""

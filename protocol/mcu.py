@@ -447,8 +447,9 @@ class McuLink:
                 self._start(raw, "stream", self.executed - 1, now)
             else:
                 break
-        if self.session and self.executed - self.reported_executed >= max(1, self.mcu.stream_capacity // 4):
-            self._ack()   # a window update: credit freed by execution, sent at once
+        freed = self.executed - self.reported_executed
+        if self.session and (freed >= max(1, self.mcu.stream_capacity // 4) or (freed and not self.buffer)):
+            self._ack()   # a window update: a quarter of the buffer freed, or all of it
         if now - self.last_status >= self.link.status_interval:
             if self.session == 0 and self.state is McuState.NO_SESSION:
                 self._queue(M.ResetNotice(self.boot_count, self.cause, self.executed, self.retained_session))
