@@ -52,7 +52,7 @@ def command_frames(rng: random.Random, count: int) -> list[Frame]:
             batch = bytes(b for _ in range(rng.randint(1, 14)) for b in encode_motion(rng.choice(TYPICAL)))
             msg = M.Stream(rng.randint(0, 300), batch)
         elif kind == 2:
-            msg = M.Ack(rng.randint(0, 7), rng.randint(0, 300), rng.randint(0, 300))
+            msg = M.Ack(rng.randint(0, 7), rng.randint(0, 300), rng.randint(0, 300), 0)
         else:
             msg = M.Status(2, rng.randint(0, 7), 0, 1, rng.randint(0, 300), rng.randint(0, 300),
                            rng.randint(0, 5000), 0, 0, 0)

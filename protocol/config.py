@@ -20,6 +20,8 @@ class LinkConfig:
 
     seq_bits: int = CONSTANTS["seq_bits"]
     max_window: int = CONSTANTS["max_window"]
+    # frames after a gap the MCU holds until the gap is filled (selective repeat; 0: go-back-N)
+    reorder_frames: int = CONSTANTS["reorder_frames"]
     stream_batch_max: int = CONSTANTS["stream_batch_max"]
     rto_initial: float = CONSTANTS["rto_initial_ms"] / _MS
     rto_min: float = CONSTANTS["rto_min_ms"] / _MS
@@ -45,12 +47,19 @@ class LinkConfig:
     # stream frames shrink when the measured loss is high (SPEC.md section 5, frame size)
     adaptive_frames: bool = True
     min_stream_tail: int = 8
-    gbn_waste: float = 2.0         # frames a loss costs beyond itself (go-back-N), for sizing
+    loss_waste: float = 1.0         # frames a loss costs beyond itself (resent or waiting), for sizing
     error_window: int = 20_000     # bytes received over which the byte error rate is measured
 
     @property
     def seq_mod(self) -> int:
         return 1 << self.seq_bits
+
+    @property
+    def reorder_reach(self) -> int:
+        """How far ahead of a gap the MCU holds frames: ``reorder_frames``, but never into the
+        part of the seq space where a duplicate could hide (at most half the space less the
+        window; with 8-bit seqs always ``reorder_frames``, with the tests' 3 and 4 bits 0)."""
+        return max(0, min(self.reorder_frames, 16, self.seq_mod // 2 - self.window))
 
     @property
     def window(self) -> int:

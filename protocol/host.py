@@ -23,7 +23,7 @@ import functools
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Iterable, Union
+from typing import Callable, Iterable, Union
 
 from protocol import messages as M
 from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuState, seq_distance as _seq_distance
@@ -94,6 +94,8 @@ class _InFlight:
     commands: int
     first_end: int                 # host byte position after the first transmission
     retransmitted: bool = False
+    held: bool = False             # the MCU reported it holds this frame (selective repeat)
+    due: bool = False              # waiting to be resent
     run: _Run | None = None        # the run request this frame carries
 
 
@@ -170,7 +172,6 @@ class HostLink:
         self._hello_marks: dict[int, int] = {}  # session -> position after its first hello
         self._stop_marks: dict[int, int] = {}  # stop id -> position after its first stop
         self._stamp = 0
-        self._resend = 0                       # in-flight frames from this index on await resend
         self._probe_at = -1e18
         self._run_requests = 0
         self._last_rx: float | None = None     # when the last valid MCU frame arrived
@@ -386,12 +387,14 @@ class HostLink:
             return
         if isinstance(message, M.Ack):
             self._on_ack(message.ack_seq, now, events)
+            self._mark_held(message.ack_seq, message.held)
             self._note_executed(message.executed, events)
         elif isinstance(message, M.Nak):
             self.stats["naks"] += 1
             if message.code == _ERR["no_session"]:
                 self._lose_session("MCU has no session", events)
             else:
+                self._mark_held(message.expected_seq, message.held)
                 self._on_nak(message.expected_seq, now, out)
         elif isinstance(message, M.Telemetry):
             if message.source == 1 and self._runs and not self._runs[0].started:
@@ -424,7 +427,6 @@ class HostLink:
         self._hello_at = -1e18
         self._hello_tries = 0
         self._inflight.clear()
-        self._resend = 0
         self._next_seq = 0
 
     def _on_identify(self, identify: M.Identify, now: float, events: list[Event]) -> None:
@@ -462,7 +464,6 @@ class HostLink:
     def _rewind_to_executed(self, events: list[Event]) -> None:
         """Forget everything in flight; resend commands from the executed index on."""
         self._inflight.clear()
-        self._resend = 0
         self._next_seq = 0
         self.sent_index = self.executed
         if self.queued_index > self.sent_index and not any(isinstance(i, _StreamTo) for i in self._outbox):
@@ -531,7 +532,6 @@ class HostLink:
             self._lost(events, run, "running" if run.started else "acked", "stopped")
         self._runs.clear()
         self._inflight.clear()
-        self._resend = 0
         events.append(Stopped(self._stop_id, self.executed, discarded))
         self.session = 0
         self.state = HostState.IDLE
@@ -559,15 +559,16 @@ class HostLink:
         if count == 0 or count > len(self._inflight):
             return
         newest = None
+        clean = True                 # no frame of this ack waited for a retransmission
         for _ in range(count):
             newest = self._inflight.popleft()
+            clean = clean and not newest.retransmitted and not newest.held
             if newest.run is not None:
                 self._runs.append(newest.run)
         assert newest is not None
-        self._resend = max(0, self._resend - count)
         # some copy of ``newest`` was consumed, so everything before its first copy was too
         self._prove(newest.first_end)
-        if not newest.retransmitted:
+        if clean:   # Karn: a frame held behind a gap, or after a resent one, measures the loss
             self._sample_rtt(now - newest.sent_at)
         self._backoff = 1
         self._timer_at = now   # RFC 6298 5.3: restart the timer when new data is acknowledged
@@ -579,6 +580,16 @@ class HostLink:
             self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
             self._srtt = 0.875 * self._srtt + 0.125 * rtt
         self._rto = min(max(self._srtt + 4 * self._rttvar, self.config.rto_min), self.config.rto_max)
+
+    def _mark_held(self, expected: int, mask: int) -> None:
+        """Frames the MCU reports holding after the gap at ``expected`` need no resend."""
+        if not mask:
+            return
+        mod = self.config.seq_mod
+        for item in self._inflight:
+            ahead = _seq_distance(expected, item.seq, mod)
+            if 1 <= ahead <= 16 and mask >> (ahead - 1) & 1:
+                item.held = True
 
     @property
     def byte_error_rate(self) -> float:
@@ -598,29 +609,44 @@ class HostLink:
             self._prove(item.first_end)
             if item.run is not None:
                 self._runs.append(item.run)
-        self._resend = max(0, self._resend - count)
         guard = self._srtt if self._srtt is not None else self.config.rto_min
         if self._last_nak and self._last_nak[0] == expected and now - self._last_nak[1] < guard:
             return
         self._last_nak = (expected, now)
+        # selective repeat: resend every frame in flight the MCU does not hold (measured: waiting
+        # for frames that may still be on their way costs more timeouts than resending them)
         self._retransmit(now, out)
 
-    def _retransmit(self, now: float, out: bytearray) -> None:
-        """Go back N: resend everything in flight, as far as the RX byte window allows now;
-        the rest follows (in order, before any new frame) as replies free room."""
+    def _retransmit(self, now: float, out: bytearray,
+                    which: Callable[[int, _InFlight], bool] = lambda i, item: True) -> None:
+        """Resend the frames in flight that ``which`` picks and the MCU does not hold, as far
+        as the RX byte window allows now; the rest follow (in order, before any new frame) as
+        replies free room."""
         self._timer_at = now
-        self._resend = 0
+        for i, item in enumerate(self._inflight):
+            if which(i, item) and not item.held:
+                item.due = True
         self._resend_some(now, out)
 
+    @property
+    def _resend_pending(self) -> bool:
+        return any(item.due for item in self._inflight)
+
     def _resend_some(self, now: float, out: bytearray) -> None:
-        while self._resend < len(self._inflight) and self._line_ready():
-            item = self._inflight[self._resend]
+        for item in self._inflight:
+            if not self._line_ready():
+                return
+            if not item.due:
+                continue
+            if item.held:                      # the MCU has it after all
+                item.due = False
+                continue
             if not self._fits(len(item.wire)):
                 return
             self._emit(out, item.wire)
             item.sent_at = now
             item.retransmitted = True
-            self._resend += 1
+            item.due = False
             self.stats["retransmits"] += 1
 
     # ---- output ---------------------------------------------------------------------------
@@ -658,8 +684,9 @@ class HostLink:
             self._retransmit(now, out)
         else:
             self._resend_some(now, out)
-        blocked = self._resend < len(self._inflight) and self._line_ready()
-        if not self._stop_pending and self._resend == len(self._inflight):
+        pending = self._resend_pending
+        blocked = pending and self._line_ready()
+        if not self._stop_pending and not pending:
             blocked = self._fill_window(now, out)
         # window blocked by bytes no reply has accounted for (lost on the line, or the MCU is
         # slow): a ping probes, its status echo proves everything before it consumed
@@ -716,7 +743,6 @@ class HostLink:
             end = self._emit(out, wire)
             self._inflight.append(_InFlight(self._next_seq, message, wire, now, count, end,
                                             run=head if isinstance(head, _Run) else None))
-            self._resend = len(self._inflight)
             self._next_seq = (self._next_seq + 1) % self.config.seq_mod
             self.stats["sent_frames"] += 1
         return False
@@ -740,12 +766,12 @@ class HostLink:
         """Command bytes per stream frame that maximise goodput at the measured byte error
         rate p (``byte_error_rate``, measured on frames from the MCU): a frame of L = O + n
         wire bytes (O: frame overhead) carrying n command bytes arrives with s = (1 - p)**L,
-        and under go-back-N each loss also costs about ``gbn_waste`` frames already sent
-        behind it, so n maximises n / L * s / (1 + (1 - s) * gbn_waste)."""
+        and under go-back-N each loss also costs about ``loss_waste`` frames already sent
+        behind it, so n maximises n / L * s / (1 + (1 - s) * loss_waste)."""
         p = self.byte_error_rate
         if not self.config.adaptive_frames or p < 1e-4:
             return MAX_PAYLOAD
-        return _best_tail(round(min(p, 0.5), 4), self.config.gbn_waste, self.config.min_stream_tail)
+        return _best_tail(round(min(p, 0.5), 4), self.config.loss_waste, self.config.min_stream_tail)
 
     def _tail_room(self, cls: type[M.Message]) -> int:
         """Tail bytes a frame of ``cls`` may carry so that the frame fits the byte window."""

@@ -95,6 +95,7 @@ class McuLink:
         self.session = 0
         self.state = McuState.NO_SESSION
         self.expected = 0
+        self.held: dict[int, M.Message] = {}   # seq -> frame that arrived ahead of a gap
         self.buffer: deque[bytes] = deque()
         self.received = self.executed
         self.staging: tuple[int, int, bytearray] | None = None
@@ -187,14 +188,19 @@ class McuLink:
         self.errors.append(_ERR[code])
         self._queue(M.Error(_ERR[code], ref, detail & 0xFFFFFFFF))
 
+    def _held_mask(self) -> int:
+        mod = self.link.seq_mod
+        return sum(1 << (seq_distance(self.expected, seq, mod) - 1) for seq in self.held) & 0xFFFF
+
     def _ack(self) -> None:
         self.reported_executed = self.executed
-        self._queue(M.Ack(self.expected, self.received, self.executed))
+        self._queue(M.Ack(self.expected, self.received, self.executed, self._held_mask()))
 
     def _nak(self, code: str) -> None:
-        self._queue(M.Nak(self.expected, _ERR[code]))
+        self._queue(M.Nak(self.expected, _ERR[code], self._held_mask()))
 
     def _end_session(self) -> None:
+        self.held.clear()
         self.buffer.clear()
         self.received = self.executed
         self.session = 0
@@ -292,15 +298,32 @@ class McuLink:
             if 0 < behind <= mod // 2:   # a duplicate: the ack must have been lost
                 self._ack()
                 return
+            ahead = mod - behind          # 1 .. : frames before it were lost
+            newly_held = ahead <= self.link.reorder_reach and frame.seq not in self.held
+            if newly_held:
+                self.held[frame.seq] = message       # kept until the gap is filled
             if now - self.last_nak < self.link.nak_holdoff:
+                if newly_held:
+                    self._ack()           # no new nak yet, but tell the host what it need not resend
                 return
             self.last_nak = now
             self._nak("out_of_order")
             return
-        self.expected = (self.expected + 1) % mod
         self.last_nak = -1e18                  # an in-order frame ends the error burst
-        self._act(message, now)
+        while True:                            # this frame, then any held ones it releases
+            self.expected = (self.expected + 1) % mod
+            self._act(message, now)
+            if self.expected not in self.held:
+                break
+            message = self.held.pop(self.expected)
+        self._rebase_held()
         self._ack()
+
+    def _rebase_held(self) -> None:
+        """Drop held frames no longer ahead of ``expected`` within reach (none should be)."""
+        mod, reach = self.link.seq_mod, self.link.reorder_reach
+        for seq in [s for s in self.held if not 1 <= seq_distance(self.expected, s, mod) <= reach]:
+            del self.held[seq]
 
     def _hello(self, hello: M.Hello, now: float) -> None:
         if hello.version != self.version or hello.protocol_major != CONSTANTS["protocol_major"]:
@@ -324,6 +347,7 @@ class McuLink:
                 self.executed = 0
                 self.counted_for = hello.session
             self.buffer.clear()
+            self.held.clear()
             self.received = self.executed   # a running program keeps running
             self.session = hello.session
             self.retained_session = self.session

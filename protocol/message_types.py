@@ -167,6 +167,9 @@ class Ack(Message):
     ack_seq: int  # u8: next expected sequence number
     received: int  # u32: stream index after the last buffered command
     executed: int  # u32: stream index of the next command to execute
+    # u16: selective acknowledgement: bit i set = frame ack_seq + 1 + i arrived and is held
+    # for in-order processing
+    held: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,6 +183,7 @@ class Nak(Message):
     DIRECTION: ClassVar[str] = "mcu"
     expected_seq: int  # u8
     code: int  # u8: an error code
+    held: int  # u16: as ack.held: frames after expected_seq that arrived and are held
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,13 +13,14 @@
 #include <stdint.h>
 
 /* ---- version and constants ----------------------------------------------------------- */
-#define MM_PROTOCOL_VERSION 0x7C2BA738UL  /* definitions hash, exchanged in hello/identify */
+#define MM_PROTOCOL_VERSION 0x77EAABD4UL  /* definitions hash, exchanged in hello/identify */
 #define MM_PROTOCOL_MAJOR 1u
 #define MM_SEQ_BITS 8u
 #define MM_MAX_PAYLOAD 240u
 #define MM_HEADER_SIZE 4u
 #define MM_CRC_SIZE 4u
 #define MM_MAX_WINDOW 12u
+#define MM_REORDER_FRAMES 4u
 #define MM_STREAM_BATCH_MAX 32u
 #define MM_STATUS_INTERVAL_MS 200u
 #define MM_HEARTBEAT_INTERVAL_MS 250u
@@ -27,7 +28,7 @@
 #define MM_RTO_MIN_MS 25u
 #define MM_RTO_MAX_MS 2000u
 #define MM_RTO_INITIAL_MS 250u
-#define MM_NAK_HOLDOFF_MS 20u
+#define MM_NAK_HOLDOFF_MS 5u
 #define MM_STOP_RETRY_MS 10u
 #define MM_RETAINED_MAGIC 1296912945u
 #define MM_FRAME_DELIMITER 0x00u
@@ -54,8 +55,8 @@
     X(RUN, 0x13u, 5u, 0, 1, 1) \
     X(STREAM, 0x14u, 4u, 1, 1, 1) \
     X(IDENTIFY, 0x81u, 27u, 0, 0, 0) \
-    X(ACK, 0x82u, 9u, 0, 0, 0) \
-    X(NAK, 0x83u, 2u, 0, 0, 0) \
+    X(ACK, 0x82u, 11u, 0, 0, 0) \
+    X(NAK, 0x83u, 4u, 0, 0, 0) \
     X(STATUS, 0x84u, 31u, 0, 0, 0) \
     X(TELEMETRY, 0x85u, 18u, 0, 0, 0) \
     X(RESET_NOTICE, 0x86u, 10u, 0, 0, 0) \
@@ -135,18 +136,20 @@
 
 /* ack: Cumulative acknowledgement: every sequenced frame before ack_seq arrived. */
 #define MM_MSG_ACK 0x82u
-#define MM_ACK_SIZE 9u
+#define MM_ACK_SIZE 11u
 #define MM_ACK_SEQUENCED 0
 #define MM_ACK_ACK_SEQ_OFFSET 0u  /* uint8_t: next expected sequence number */
 #define MM_ACK_RECEIVED_OFFSET 1u  /* uint32_t: stream index after the last buffered command */
 #define MM_ACK_EXECUTED_OFFSET 5u  /* uint32_t: stream index of the next command to execute */
+#define MM_ACK_HELD_OFFSET 9u  /* uint16_t: selective acknowledgement: bit i set = frame ack_seq + 1 + i arrived and is held for in-order processing */
 
 /* nak: A bad or out-of-order frame arrived; resend from expected_seq. Sent once per error burst. */
 #define MM_MSG_NAK 0x83u
-#define MM_NAK_SIZE 2u
+#define MM_NAK_SIZE 4u
 #define MM_NAK_SEQUENCED 0
 #define MM_NAK_EXPECTED_SEQ_OFFSET 0u  /* uint8_t */
 #define MM_NAK_CODE_OFFSET 1u  /* uint8_t: an error code */
+#define MM_NAK_HELD_OFFSET 2u  /* uint16_t: as ack.held: frames after expected_seq that arrived and are held */
 
 /* status: Periodic heartbeat and answer to ping; repeats the acknowledgement and credit. */
 #define MM_MSG_STATUS 0x84u

@@ -49,7 +49,7 @@ def test_bad_messages_raise_typed_errors():
     with pytest.raises(UnknownMessageError):
         messages.decode_payload(0x7F, b"")
     with pytest.raises(MessageError):
-        messages.encode_payload(messages.Ack(256, 0, 0))
+        messages.encode_payload(messages.Ack(256, 0, 0, 0))
     with pytest.raises(MessageError):
         messages.decode_payload(messages.Ack.ID, b"\x00")
 

@@ -83,7 +83,7 @@ def test_a_non_zero_seq_on_an_unsequenced_frame_is_ignored():
 
 def test_an_mcu_to_host_message_arriving_at_the_mcu_is_ignored():
     mcu = in_session()
-    assert send(mcu, M.Ack(3, 0, 0), 0.01) == []
+    assert send(mcu, M.Ack(3, 0, 0, 0), 0.01) == []
     assert send(mcu, M.Status(1, 0, 0, 1, 0, 0, 0, 0, 0, 0), 0.02) == []
     assert mcu.errors == [] and mcu.expected == 0
 
@@ -185,11 +185,12 @@ def test_naks_at_most_once_per_holdoff_rearmed_by_an_in_order_frame():
 
     def naks(data, now):
         return [m for _, m in replies(mcu.feed(data, now)) if isinstance(m, M.Nak)]
+    holdoff = CONSTANTS["nak_holdoff_ms"] / 1000
     assert len(naks(bad, 1.000)) == 1
-    assert naks(bad, 1.010) == []                                  # within 20 ms: silent
-    assert len(naks(bad, 1.021)) == 1                              # holdoff over
-    send(mcu, M.Stream(0, bytes([1])), 1.022, seq=0)               # in order: the burst ends
-    assert len(naks(bad, 1.023)) == 1
+    assert naks(bad, 1.0 + holdoff * 0.8) == []                    # within the holdoff: silent
+    assert len(naks(bad, 1.0 + holdoff * 1.1)) == 1                # holdoff over
+    send(mcu, M.Stream(0, bytes([1])), 1.0 + holdoff * 1.2, seq=0)  # in order: the burst ends
+    assert len(naks(bad, 1.0 + holdoff * 1.3)) == 1
 
 
 # ---- item 11: busy is a safety rule -----------------------------------------------------------
@@ -225,3 +226,44 @@ def test_telemetry_is_dropped_and_counted_when_the_tx_queue_is_full_and_acks_go_
     got = send(mcu, M.Ping(99), 0.5)               # the line has drained by now
     assert [m.telemetry_dropped for m in got if isinstance(m, M.Status)] == [dropped]
     assert mcu.tx_peak <= 200
+
+
+# ---- selective repeat: frames after a gap are held, reported, and not resent ---------------------
+
+def test_frames_after_a_gap_are_held_reported_and_run_in_order_once_the_gap_is_filled():
+    mcu = in_session(McuConfig(stream_capacity=64, telemetry=False, duration=lambda raw: 1.0))
+    frames = [M.Stream(i, bytes([i + 1])) for i in range(4)]
+    got = send(mcu, frames[1], 0.010, seq=1)                          # seq 0 was lost
+    assert [(m.expected_seq, m.held) for m in got if isinstance(m, M.Nak)] == [(0, 0b01)]
+    got = send(mcu, frames[2], 0.011, seq=2) + send(mcu, frames[3], 0.012, seq=3)
+    assert [(m.ack_seq, m.held) for m in got if isinstance(m, M.Ack)] == [(0, 0b011), (0, 0b111)]
+    assert mcu.received == 0 and not mcu.log                           # held, not run
+    beyond = send(mcu, M.Stream(4, bytes([5])), 0.013, seq=1 + CONSTANTS["reorder_frames"])
+    assert not any(isinstance(m, M.Ack) and m.held >> 3 for m in beyond)   # beyond reach: dropped
+    got = send(mcu, frames[0], 0.05, seq=0)
+    assert acks(got) == [4] and mcu.received == 4                      # 0 released 1, 2 and 3
+    assert [raw for raw in mcu.buffer] == [bytes([2]), bytes([3]), bytes([4])]   # 1 is running
+
+
+def test_the_host_resends_only_the_frames_the_mcu_does_not_hold():
+    config = LinkConfig(seq_bits=8, stream_batch_max=1, handshake_attempts=None)
+    wire = Wire(HostLink(config), McuLink(config, McuConfig(stream_capacity=16, duration=lambda raw: 0.0)))
+    wire.host.connect()
+    wire.settle(limit=2, until=lambda: wire.host.state == "connected")
+    wire.host.stream([Motion("F", 1)] * 4)
+    wire.tick()
+    assert len(wire.up) == 4
+    del wire.up[0]                                     # the first stream frame is lost
+    wire.deliver("up", 3)                              # 1..3 arrive and are held
+    assert isinstance(messages_of(wire.down)[0], M.Nak)
+    wire.drop("down")                                  # the nak is lost; the acks say 1..3 are held
+    wire.deliver("down", len(wire.down))
+    wire.tick(wire.host.rto + 0.001)                   # the timer runs out
+    resent = [m for m in messages_of(wire.up) if isinstance(m, M.Stream)]
+    assert [m.first_index for m in resent] == [0]
+    wire.settle(limit=1, until=lambda: wire.host.executed == 4)
+    assert [(r.index, r.raw) for r in wire.mcu.log] == [(i, bytes([1])) for i in range(4)]
+
+
+def messages_of(queue):
+    return [M.from_frame(decode_frame(frame[1:-1])) for frame, _ in queue]
