@@ -37,6 +37,7 @@ from protocol.frames import MAX_PAYLOAD, Frame, FrameDecoder, crc32, encode_fram
 from protocol.opcodes import Motion, encode_motion, split_commands
 
 _UPLOAD_PARTS = (M.UploadBegin, M.UploadChunk, M.UploadCommit)
+_UPLOAD_IDS = tuple(part.ID for part in _UPLOAD_PARTS)
 _ERR = ERROR_CODES
 _ERR_NAME = {v: k for k, v in ERROR_CODES.items()}
 _MS = 1000.0
@@ -405,8 +406,12 @@ class HostLink:
             self._uploading = None
             events.append(ProgramStored(message.length, message.crc))
         elif isinstance(message, M.Error):
-            if message.code in (_ERR["upload_crc_mismatch"], _ERR["upload_bad_offset"],
-                                _ERR["upload_too_large"], _ERR["upload_incomplete"], _ERR["upload_not_begun"]):
+            upload_failed = message.code in (_ERR["upload_crc_mismatch"], _ERR["upload_bad_offset"],
+                                             _ERR["upload_too_large"], _ERR["upload_incomplete"],
+                                             _ERR["upload_not_begun"])
+            if upload_failed or (message.code == _ERR["busy"] and message.ref_msg in _UPLOAD_IDS):
+                if self._uploading is not None:   # the rest of it can only fail too: drop it
+                    self._outbox = deque(i for i in self._outbox if not isinstance(i, _UPLOAD_PARTS))
                 self._uploading = None
             if message.ref_msg == M.Run.ID and self._runs and not self._runs[-1].started:
                 run = self._runs.pop()

@@ -210,6 +210,10 @@ def test_an_upload_while_a_program_runs_is_refused_busy():
     refused = [e for e in wire.events if isinstance(e, McuError)]
     assert refused[0].name == "busy" and refused[0].ref_msg == M.UploadBegin.ID
     assert wire.mcu.program == program and wire.mcu.state is McuState.RUNNING
+    wire.settle(limit=0.3)
+    # begin, chunk and commit were pipelined: each refused, none changed the stored program
+    assert {e.name for e in wire.events if isinstance(e, McuError)} == {"busy"}
+    assert wire.mcu.program == program and wire.host._uploading is None
 
 
 # ---- the bounded transmit queue ----------------------------------------------------------------
