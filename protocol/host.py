@@ -153,7 +153,6 @@ class HostLink:
         self._stop_sent_at = -1e18
         self._stop_id_known = False            # the MCU's last_stop_id was known when it was chosen
         self._mcu_stop_id: int | None = None   # last_stop_id of the latest status
-        self._stop_asked_at = 0.0
         # host-side UART pacing (LinkConfig.tx_rate): when the bytes written so far leave the wire
         self._line_free_at = -1e18
         self._now = 0.0
@@ -227,7 +226,7 @@ class HostLink:
         ``stop_retry`` until the MCU's answer to it arrives (or a reset is detected)."""
         self._stop_id += 1
         self._stop_pending = True
-        self._stop_asked_at = self._stop_sent_at = -1e18
+        self._stop_sent_at = -1e18
         self._choose_stop_wire()
         return self._stop_id
 

@@ -43,8 +43,10 @@ class Hello(Message):
 
 @dataclass(frozen=True, slots=True)
 class Ping(Message):
-    """Host heartbeat; the MCU answers with status. Keeps stream mode alive. (ping, 0x02, host
-    -> MCU, unsequenced)"""
+    """Host heartbeat. The MCU answers every ping with status, whatever its session (or none),
+    and records its stamp, which status echoes; only a ping of the current session counts as
+    host activity (keeps stream mode and an attended run alive). (ping, 0x02, host -> MCU,
+    unsequenced)"""
 
     ID: ClassVar[int] = 0x02
     NAME: ClassVar[str] = "ping"

@@ -72,7 +72,7 @@
 #define MM_HELLO_SESSION_OFFSET 5u  /* uint8_t: 1..255, new for every handshake of this host */
 #define MM_HELLO_FLAGS_OFFSET 6u  /* uint8_t: bit 0 RESUME: keep the executed counter (reconnect); clear: start the stream at 0; bits 1..7 reserved, sent 0, ignored */
 
-/* ping: Host heartbeat; the MCU answers with status. Keeps stream mode alive. */
+/* ping: Host heartbeat. The MCU answers every ping with status, whatever its session (or none), and records its stamp, which status echoes; only a ping of the current session counts as host activity (keeps stream mode and an attended run alive). */
 #define MM_MSG_PING 0x02u
 #define MM_PING_SIZE 4u
 #define MM_PING_SEQUENCED 0
