@@ -70,6 +70,37 @@ def _one_command(command: Motion | bytes) -> bytes:
     return parts[0]
 
 
+class RttEstimator:
+    """Round-trip time and the retransmission timeout (RFC 6298 smoothing, clamped to
+    ``rto_min .. rto_max``), with a backoff factor the caller doubles on a timeout."""
+
+    __slots__ = ("config", "srtt", "rttvar", "base", "backoff")
+
+    def __init__(self, config: LinkConfig) -> None:
+        self.config = config
+        self.srtt: float | None = None
+        self.rttvar = 0.0
+        self.base = config.rto_initial
+        self.backoff = 1
+
+    def sample(self, rtt: float) -> None:
+        if self.srtt is None:
+            self.srtt, self.rttvar = rtt, rtt / 2
+        else:
+            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt)
+            self.srtt = 0.875 * self.srtt + 0.125 * rtt
+        self.base = min(max(self.srtt + 4 * self.rttvar, self.config.rto_min), self.config.rto_max)
+
+    @property
+    def smoothed(self) -> float:
+        """srtt, or rto_min before the first sample."""
+        return self.srtt if self.srtt is not None else self.config.rto_min
+
+    @property
+    def rto(self) -> float:
+        return min(self.base * self.backoff, self.config.rto_max)
+
+
 class HostState(StrEnum):
     """Where the host's handshake stands (a StrEnum: compares equal to its value)."""
 
@@ -136,10 +167,7 @@ class HostLink:
         self._outbox: deque[_Outgoing] = deque()
         self._inflight: deque[_InFlight] = deque()
         self._next_seq = 0
-        self._srtt: float | None = None
-        self._rttvar = 0.0
-        self._rto = config.rto_initial
-        self._backoff = 1
+        self.rtt = RttEstimator(config)
         self._last_nak: tuple[int, float] | None = None
         self._timer_at = 0.0
         self._hello_at = -1e18
@@ -252,7 +280,8 @@ class HostLink:
 
     @property
     def rto(self) -> float:
-        return min(self._rto * self._backoff, self.config.rto_max)
+        """The data retransmission timeout now (backoff included)."""
+        return self.rtt.rto
 
     @property
     def rx_outstanding(self) -> int:
@@ -345,7 +374,7 @@ class HostLink:
                 # A periodic status repeats the last stamp, so a late echo is no sample.
                 rtt = now - self._ping_times.pop(message.stamp)
                 if rtt < self.config.status_interval / 4:
-                    self._sample_rtt(rtt)
+                    self.rtt.sample(rtt)
             if message.stamp in self._ping_marks:
                 self._prove(self._ping_marks[message.stamp])
             if message.last_stop_id in self._stop_marks:
@@ -375,7 +404,7 @@ class HostLink:
             # fast retransmit: a status sent after the oldest frame in flight should have arrived
             # still expects it, so it (or its nak) was lost: no need to wait for the timer
             if self._inflight and self._inflight[0].seq == message.ack_seq:
-                guard = 1.5 * (self._srtt if self._srtt is not None else self.config.rto_min)
+                guard = 1.5 * self.rtt.smoothed
                 if now - self._inflight[0].sent_at > guard:
                     self._on_nak(message.ack_seq, now, out)
             return
@@ -442,8 +471,8 @@ class HostLink:
             return
         if self.session in self._hello_marks:
             self._prove(self._hello_marks[self.session])
-        if self._hello_tries == 1 and self._srtt is None:
-            self._sample_rtt(now - self._hello_at)     # the first RTT sample: an unrepeated hello
+        if self._hello_tries == 1 and self.rtt.srtt is None:
+            self.rtt.sample(now - self._hello_at)     # the first RTT sample: an unrepeated hello
         executed = identify.executed
         if self._resume:
             if identify.retained_session not in self._my_sessions:
@@ -573,17 +602,9 @@ class HostLink:
         # some copy of ``newest`` was consumed, so everything before its first copy was too
         self._prove(newest.first_end)
         if clean:   # Karn: a frame held behind a gap, or after a resent one, measures the loss
-            self._sample_rtt(now - newest.sent_at)
-        self._backoff = 1
+            self.rtt.sample(now - newest.sent_at)
+        self.rtt.backoff = 1
         self._timer_at = now   # RFC 6298 5.3: restart the timer when new data is acknowledged
-
-    def _sample_rtt(self, rtt: float) -> None:
-        if self._srtt is None:
-            self._srtt, self._rttvar = rtt, rtt / 2
-        else:
-            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
-            self._srtt = 0.875 * self._srtt + 0.125 * rtt
-        self._rto = min(max(self._srtt + 4 * self._rttvar, self.config.rto_min), self.config.rto_max)
 
     def _mark_held(self, expected: int, mask: int) -> None:
         """Frames the MCU reports holding after the gap at ``expected`` need no resend."""
@@ -613,7 +634,7 @@ class HostLink:
             self._prove(item.first_end)
             if item.run is not None:
                 self._runs.append(item.run)
-        guard = self._srtt if self._srtt is not None else self.config.rto_min
+        guard = self.rtt.smoothed
         if self._last_nak and self._last_nak[0] == expected and now - self._last_nak[1] < guard:
             return
         self._last_nak = (expected, now)
@@ -684,7 +705,7 @@ class HostLink:
             return bytes(out)
         if self._inflight and now - self._timer_at >= self.rto:
             self.stats["timeouts"] += 1
-            self._backoff = min(self._backoff * 2, cfg.rto_backoff_max)
+            self.rtt.backoff = min(self.rtt.backoff * 2, cfg.rto_backoff_max)
             self._retransmit(now, out)
         else:
             self._resend_some(now, out)

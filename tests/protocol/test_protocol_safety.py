@@ -88,7 +88,7 @@ def test_a_stop_sent_before_the_host_heard_anything_is_asked_again_unmistakably(
 
 def test_stop_is_retried_on_its_own_short_timer_not_the_rto():
     wire = connected(HostLink(CFG), McuLink(CFG, McuConfig(duration=lambda raw: 0.05)))
-    wire.host._backoff = 2                           # a data timeout has just doubled the RTO
+    wire.host.rtt.backoff = 2                           # a data timeout has just doubled the RTO
     assert wire.host.rto >= 2 * CFG.rto_min > CFG.stop_retry
     wire.host.stop()
     wire.tick()
