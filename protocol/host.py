@@ -249,7 +249,8 @@ class HostLink:
         return self._run_requests
 
     def stop(self) -> int:
-        """Stop now: overtakes everything queued; discards the commands not yet executed.
+        """Stop now: overtakes everything queued; discards the commands not yet executed,
+        those queued before the MCU confirms the stop included (stream again after Stopped).
         Returns the request number that Stopped names. The stop is repeated every
         ``stop_retry`` until the MCU's answer to it arrives (or a reset is detected)."""
         self._stop_id += 1

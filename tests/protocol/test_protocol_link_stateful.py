@@ -28,15 +28,22 @@ def make_machine(seq_bits: int):
             mcu = McuConfig(stream_capacity=7, rx_capacity=200, rx_rate=4000.0,
                             duration=lambda raw: 0.003 * (1 + raw[0] % 3))
             self.wire = Wire(HostLink(config), McuLink(config, mcu))
-            self.sent: list[bytes] = []
+            self.sent: list[bytes] = []        # command bytes by stream index (a stop frees
+            # the indices it discarded, and later commands take them again)
             # the channel added bytes towards the MCU the host never sent, or reordered them
             self.flooded = False
             self.wire.host.connect()
 
         @rule(batch=st.lists(st.sampled_from(MOTIONS), min_size=1, max_size=12))
         def queue_commands(self, batch):
-            self.wire.host.stream(batch)
+            indices = self.wire.host.stream(batch)
+            del self.sent[indices.start:]
             self.sent += [encode_motion(m) for m in batch]
+
+        @rule()
+        def stop(self):
+            # commands not yet executed are discarded; the stream index continues from executed
+            self.wire.host.stop()
 
         @rule(dt=st.sampled_from([0.0, 0.001, 0.01, 0.05, 0.2, 0.6]))
         def tick(self, dt):
@@ -118,7 +125,10 @@ def make_machine(seq_bits: int):
                 assert self.wire.now - host._last_rx >= cfg.link_lost_misses * cfg.heartbeat_interval
 
         def teardown(self):
-            self.wire.settle(limit=120.0, until=lambda: self.wire.host.executed == len(self.sent))
+            host = self.wire.host
+            self.wire.settle(limit=120.0, until=lambda: not host.stop_pending)
+            del self.sent[host.queued_index:]           # what the last stop discarded
+            self.wire.settle(limit=120.0, until=lambda: host.executed == len(self.sent))
             log = self.wire.stream_log()
             event(f"sessions: {min(self.wire.host.session, 4)}+, commands: {min(len(self.sent) // 10 * 10, 50)}+")
             assert [raw for _, raw in log] == self.sent
