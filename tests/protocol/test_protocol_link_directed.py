@@ -3,10 +3,10 @@ missed a real double-execution bug, so each case is pinned down by hand here."""
 
 import pytest
 
-from link_harness import Wire, split_frames
+from protocol.channel import Wire, split_frames
 from protocol import messages as M
 from protocol.definitions import ERROR_CODES, STATES, VERSION
-from protocol.errors import ProtocolError, ResumeError, VersionMismatchError
+from protocol.errors import OpcodeError, ProtocolError, ResumeError, VersionMismatchError
 from protocol.frames import crc32, encode_frame
 from protocol.link import (Connected, Executed, HostLink, LinkConfig, McuConfig, McuError, McuLink,
                            LinkLost, LinkRestored, McuReset, ProgramStored, RunFinished, RunLost,
@@ -305,7 +305,7 @@ def _raw_upload(mcu, now, *messages):
     ([M.UploadBegin(10**6, 0)], "upload_too_large"),
     ([M.UploadCommit(0x1234)], "upload_not_begun"),
     ([M.UploadChunk(0, b"x")], "upload_not_begun"),
-    ([M.Run(0x1234)], "no_program"),
+    ([M.Run(0x1234, 0)], "no_program"),
 ])
 def test_upload_faults_are_typed_errors_and_keep_the_old_program(steps, code):
     wire = connected(McuConfig(duration=lambda raw: 0.0, program_capacity=1024))
@@ -407,7 +407,8 @@ def test_reset_after_the_runs_ack_before_it_starts_is_reported():
     wire, program, request = _staged_run()
     wire.tick()
     run_frame = wire.up.pop(0)[0]
-    wire.down += [[f, False] for f in split_frames(wire.mcu._parse(run_frame, wire.now))]  # parsed,
+    wire.mcu._parse(run_frame, wire.now)     # parsed (not yet run: that is poll's job),
+    wire.down += [[f, False] for f in split_frames(wire.mcu._flush(wire.now))]
     wire.deliver("down", len(wire.down))     # acked, and the reset comes before the main loop runs it
     assert not wire.host._inflight and not _program_runs(wire)
     wire.mcu.reset(wire.now)
@@ -498,3 +499,14 @@ def test_mcu_left_in_an_older_session_by_a_stale_hello_is_noticed():
     wire.host.stream(commands(5)[3:])
     assert_exactly_once(wire, 5)
     assert any(isinstance(e, SessionLost) and "another session" in e.reason for e in wire.events)
+
+
+def test_stream_refuses_an_item_holding_two_commands():
+    # issue 8: stream([b"\x05\x80"]) took F5 and L as one index; the host then counted 5
+    # commands executed when the MCU had 6 to run, and the last one was never executed.
+    host = HostLink(CFG)
+    for bad in (b"\x05\x80", b"", b"\x00", b"\xf0\x03", bytes([0xF0, 0, 0, 0]), "F5"):
+        with pytest.raises(OpcodeError):
+            host.stream([Motion("F", 1), bad])
+    assert host.queued_index == 0 and host.pending == 0          # nothing half-queued
+    assert host.stream([b"\x05", Motion("L"), bytes([0xF0, 70, 0, 0])]) == range(0, 3)
