@@ -1,0 +1,190 @@
+"""The in-process emulator backend: ``emu://?maze=FILE&seed=1&faults=0.01&baud=115200&speed=0``.
+
+Query options (all optional but ``maze``):
+
+=================  ====================================================================
+``maze``           the maze file the emulated mouse drives in (required)
+``seed``           seeds wire faults, resets and motion noise (default 1)
+``faults``         byte error rate on both wires, 0..1 (default 0): flips, drops, dups, garbage
+``baud``           the emulated UART's line rate (default: the host's ``--baud``, else 115200);
+                   a host ``--baud`` that differs garbles every byte, as a real UART does
+``speed``          time factor: 0 = virtual time, as fast as the CPU allows (default);
+                   1 = real time; 2 = twice as fast (host timers scale with it)
+``truth``          the hidden motion model: ``default``, ``fast`` or a TOML file
+``resets``         mean seconds between random warm resets (default 0: none)
+``latency``        seconds each wire adds (default 0.0005)
+``stream_capacity``, ``rx_capacity``, ``program_capacity``, ``rx_rate``: the board's sizes
+``telemetry``      1/0 (default 1)
+``version``        the protocol version the board claims (to test a mismatch)
+``unplug``         ``T:S``: the board's cable is out from T to T+S seconds of link time
+=================  ====================================================================
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+from urllib.parse import parse_qs, urlsplit
+
+from firmware_bridge.emulator import Emulator, EmulatorConfig, load_truth
+from firmware_bridge.errors import BadLinkURL, PortLost
+from firmware_bridge.links.base import Link
+
+_INT = ("seed", "baud", "stream_capacity", "rx_capacity", "program_capacity", "telemetry")
+_FLOAT = ("faults", "speed", "resets", "latency", "rx_rate")
+_STR = ("maze", "truth", "unplug", "version")
+KNOWN = _INT + _FLOAT + _STR
+
+
+def parse_emu_url(channel: str) -> dict[str, Any]:
+    """The options of an ``emu://`` string, typed (raises BadLinkURL naming the bad one)."""
+    parts = urlsplit(channel)
+    if parts.scheme != "emu":
+        raise BadLinkURL(f"{channel}: not an emu:// URL")
+    query = parse_qs(parts.query, keep_blank_values=True)
+    if parts.path not in ("", "/") and "maze" not in query:
+        query["maze"] = [parts.netloc + parts.path]   # emu://path/to/maze.txt shorthand
+    options: dict[str, Any] = {}
+    for key, values in query.items():
+        if key not in KNOWN:
+            raise BadLinkURL(f"{channel}: unknown emu:// option {key!r} (known: {', '.join(KNOWN)})")
+        value = values[-1]
+        try:
+            if key in _INT:
+                options[key] = int(value)
+            elif key in _FLOAT:
+                options[key] = float(value)
+            else:
+                options[key] = value
+        except ValueError:
+            raise BadLinkURL(f"{channel}: emu:// option {key}={value!r} is not a number") from None
+    if "maze" not in options or not options["maze"]:
+        raise BadLinkURL(f"{channel}: emu:// needs maze=FILE")
+    if not 0 <= options.get("faults", 0.0) < 1:
+        raise BadLinkURL(f"{channel}: faults must be in 0..1")
+    if options.get("speed", 0.0) < 0:
+        raise BadLinkURL(f"{channel}: speed must be >= 0")
+    if "unplug" in options:
+        try:
+            start, length = (float(v) for v in options["unplug"].split(":"))
+        except ValueError:
+            raise BadLinkURL(f"{channel}: unplug must be T:S (seconds)") from None
+        options["unplug"] = (start, length)
+    if "version" in options:
+        try:
+            options["version"] = int(options["version"], 0)
+        except ValueError:
+            raise BadLinkURL(f"{channel}: version must be a number") from None
+    return options
+
+
+def emulator_from_options(options: dict[str, Any], *, host_baud: int | None = None) -> Emulator:
+    """An Emulator configured from parsed ``emu://`` options."""
+    from planner.formats import load_maze
+
+    maze = load_maze(options["maze"])
+    truth = load_truth(options.get("truth"))
+    config = EmulatorConfig()
+    baud = options.get("baud", host_baud or config.baud)
+    changes: dict[str, Any] = {"baud": baud, "host_baud": host_baud}
+    for key in ("seed", "faults", "resets", "latency", "stream_capacity", "rx_capacity",
+                "program_capacity", "rx_rate", "version"):
+        if key in options:
+            changes[key] = options[key]
+    if "telemetry" in options:
+        changes["telemetry"] = bool(options["telemetry"])
+    return Emulator(maze, truth, replace(config, **changes))
+
+
+class EmuLink(Link):
+    """The mock MCU in this process, joined by two emulated UART wires."""
+
+    backend = "emu"
+
+    def __init__(self, channel: str, *, baud: int | None = None, emulator: Emulator | None = None) -> None:
+        self.options = parse_emu_url(channel)
+        super().__init__(channel, baud=self.options.get("baud", baud))
+        self.emulator = emulator or emulator_from_options(self.options, host_baud=baud)
+        self.speed = float(self.options.get("speed", 0.0))
+        self._virtual_now = 0.0
+        self._t0 = time.monotonic()
+        self._unplug = self.options.get("unplug")
+        self._plugged = True
+        self.closed = False
+
+    @property
+    def virtual(self) -> bool:
+        return self.speed == 0
+
+    def time(self) -> float:
+        if self.speed == 0:
+            return self._virtual_now
+        return (time.monotonic() - self._t0) * self.speed
+
+    def _unplugged(self, now: float) -> bool:
+        if self._unplug is None:
+            return False
+        start, length = self._unplug
+        return start <= now < start + length
+
+    def _check(self, now: float) -> None:
+        if self.closed:
+            raise PortLost(f"port {self.channel} is closed")
+        if self._unplugged(now):
+            self._plugged = False
+        if not self._plugged:
+            raise PortLost(f"port {self.channel} lost (emulated unplug at {self._unplug[0]:g} s)")  # type: ignore[index]
+
+    def write(self, data: bytes) -> None:
+        now = self.time()
+        self._check(now)
+        self.emulator.from_host(bytes(data), now)
+        self.bytes_written += len(data)
+
+    def read(self, timeout: float) -> bytes:
+        now = self.time()
+        self._check(now)
+        deadline = now + max(0.0, timeout)
+        while True:
+            chunks = self.emulator.to_host(now)
+            if chunks:
+                data = b"".join(c for _, c in chunks)
+                self.bytes_read += len(data)
+                return data
+            if now >= deadline:
+                return b""
+            target = min(self.emulator.next_event(), deadline)
+            if self._unplug is not None and now < self._unplug[0] <= target:
+                target = self._unplug[0]
+            if self.speed == 0:
+                self._virtual_now = now = max(now, target)
+            else:
+                time.sleep(max(0.0, (target - self.time()) / self.speed))
+                now = self.time()
+            if self._unplugged(now):
+                self._check(now)
+
+    def wait(self, seconds: float) -> None:
+        """Let ``seconds`` of link time pass with the board running (the board keeps going
+        while unplugged; nothing reaches this host)."""
+        end = self.time() + seconds
+        while self.time() < end:
+            target = min(self.emulator.next_event(), end)
+            if self.speed == 0:
+                self._virtual_now = max(self._virtual_now, target)
+            else:
+                time.sleep(max(0.0, (target - self.time()) / self.speed))
+            self.emulator.to_host(self.time())  # what arrives while unplugged is lost
+
+    def reopen(self) -> None:
+        now = self.time()
+        if self.closed:
+            raise PortLost(f"port {self.channel} is closed")
+        if self._unplugged(now):
+            raise PortLost(f"port {self.channel} still unplugged")
+        self._plugged = True
+        self.emulator.to_host(now)  # bytes sent while the cable was out are gone
+
+    def close(self) -> None:
+        self.closed = True
