@@ -47,17 +47,11 @@ from planner.timing import MotionContext, TimingModel, from_dict, try_duration, 
 from protocol import messages as M
 from protocol.definitions import ERROR_CODES, VERSION
 from protocol.errors import OpcodeError
-from protocol.frames import encode_frame
+from protocol.frames import FrameDecoder, encode_frame
 from protocol.opcodes import decode_command
 
-try:  # the protocol-hardening split (protocol/mcu.py); the single module before it
-    from protocol.mcu import McuConfig, McuLink  # type: ignore[import-not-found, unused-ignore]
-except ImportError:  # pragma: no cover - depends on the protocol branch merged
-    from protocol.link import McuConfig, McuLink  # type: ignore[no-redef, unused-ignore]
-try:
-    from protocol.host import LinkConfig  # type: ignore[import-not-found, unused-ignore]
-except ImportError:  # pragma: no cover
-    from protocol.link import LinkConfig  # type: ignore[no-redef, unused-ignore]
+from protocol.config import LinkConfig, McuConfig, McuState
+from protocol.mcu import McuLink
 
 TRUTH_DIR = Path(__file__).with_name("truth")
 DEFAULT_TRUTH = TRUTH_DIR / "default.toml"
@@ -368,16 +362,29 @@ class Emulator:
         self.crashes.append(report)
         self._crash_pending = report
 
-    def _after_crash(self, now: float) -> bytes:
-        """Stop like a stop: error(crash) in the current session, then the session ends."""
+    def _after_crash(self, out: bytes, now: float) -> bytes:
+        """Stop like a stop: ``error(crash)`` in the current session, placed before the crashed
+        command's telemetry (so a host logs that row as the crash), then the session ends."""
         report, self._crash_pending = self._crash_pending, None
         if report is None:
-            return b""
+            return out
         mcu = self.mcu
         ref = M.Stream.ID if report.source == "stream" else M.Run.ID
-        out = encode_frame(M.to_frame(M.Error(CRASH_CODE, ref, report.index & 0xFFFFFFFF), session=mcu.session))
+        error = encode_frame(M.to_frame(M.Error(CRASH_CODE, ref, report.index & 0xFFFFFFFF), session=mcu.session))
         mcu._end_session(now)
-        return out
+        frames = [item for item in FrameDecoder().feed(out) if not isinstance(item, Exception)]
+        pieces: list[bytes] = []
+        placed = False
+        for frame in frames:
+            if not placed and frame.msg == M.Telemetry.ID:
+                message = M.from_frame(frame)
+                if getattr(message, "index", None) == report.index:
+                    pieces.append(error)
+                    placed = True
+            pieces.append(encode_frame(frame))
+        if not placed:
+            pieces.insert(0, error)
+        return b"".join(pieces)
 
     # ---- the UART and the clock -----------------------------------------------------------
 
@@ -424,7 +431,7 @@ class Emulator:
         rate = self.mcu.mcu.rx_rate
         if not ring or not rate:
             return None
-        return self.now + max(len(ring) / rate, 1e-6)
+        return self.now + max(len(ring) / rate, 1e-6) + 1e-7
 
     def _step(self, now: float) -> None:
         self.now = max(self.now, now)
@@ -436,22 +443,18 @@ class Emulator:
             self.mouse.speed = 0.0
             self.down.send(self.mcu.reset(now), now)
         for at, data in self.up.receive(now):
-            out = self.mcu.feed(data, at)
-            out += self._after_crash(at)
-            self.down.send(out, at)
-        out = self.mcu.poll(now)
-        out += self._after_crash(now)
-        self.down.send(out, now)
+            self.down.send(self._after_crash(self.mcu.feed(data, at), at), at)
+        self.down.send(self._after_crash(self.mcu.poll(now), now), now)
 
     def next_event(self) -> float:
         """When something next happens on the board or the wire (for virtual time)."""
         mcu = self.mcu
         candidates = [self.now + self.config.link.status_interval if mcu.last_status < -1e17
-                      else mcu.last_status + self.config.link.status_interval, self._next_reset]
+                      else mcu.last_status + self.config.link.status_interval + 1e-7, self._next_reset]
         for t in (self.up.next_arrival(), self.down.next_arrival(), self._busy_event(), self._rx_event()):
             if t is not None:
                 candidates.append(t)
-        if mcu.state == 2:  # streaming: the host-silence timer
+        if mcu.state == McuState.STREAMING:  # the host-silence timer
             candidates.append(mcu.last_host + self.config.link.host_timeout + 1e-6)
         return max(self.now, min(candidates))
 

@@ -47,5 +47,5 @@ def add_port_arguments(parser: argparse.ArgumentParser, *, required: bool = True
     parser.add_argument("--port", metavar="PORT", required=required,
                         help="serial device (/dev/ttyUSB0, COM3), a pyserial URL "
                              "(socket://host:port) or emu://?maze=FILE for the emulator")
-    parser.add_argument("--baud", type=int, default=115200, metavar="RATE",
-                        help="line rate in baud (default: 115200)")
+    parser.add_argument("--baud", type=int, default=None, metavar="RATE",
+                        help="line rate in baud (default: 115200; for emu:// the emulator's own)")

@@ -154,7 +154,7 @@ class EmuLink(Link):
                 return data
             if now >= deadline:
                 return b""
-            target = min(self.emulator.next_event(), deadline)
+            target = min(max(self.emulator.next_event(), now + 1e-6), deadline)
             if self._unplug is not None and now < self._unplug[0] <= target:
                 target = self._unplug[0]
             if self.speed == 0:

@@ -24,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                          "run as fast as it allows (default: pivot)")
     parser.add_argument("--turn-cost", type=float, default=None, metavar="CELLS",
                         help="dijkstra only: cost of a quarter turn, in cell moves (default: 1)")
+    parser.add_argument("-o", "--output", metavar="FILE",
+                        help="also write the program file (for micromouse flash / stream)")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 
@@ -36,6 +38,10 @@ def run(args: argparse.Namespace) -> int:
     maze = load_maze(args.maze)
     outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
                    turn_cost=args.turn_cost)
+    if args.output:
+        from export.program import write_plan_program
+
+        write_plan_program(args.output, outcome, maze, args.maze)
     if args.json:
         print_json(outcome.as_json(args.maze))
         return 0

@@ -1,0 +1,198 @@
+"""What ``flash``, ``stream``, ``run`` and ``monitor`` share: the PROGRAM argument (a program
+file, or a maze planned on the fly), the port, the telemetry log, the progress bar and the
+``--json`` summary. Not a command (the leading underscore keeps it off the command list)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from micromouse.options import (add_json_argument, add_port_arguments, add_profile_argument,
+                                add_timing_argument)
+
+
+def add_program_arguments(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
+    """PROGRAM (a program file, or a maze file to plan on the fly) and the planner options."""
+    parser.add_argument("program", metavar="PROGRAM", nargs=None if required else "?",
+                        help="a program file (micromouse plan MAZE -o FILE), or a maze file: "
+                             "planned on the fly with --planner/--timing/--profile")
+    parser.add_argument("--planner", choices=("bfs", "dijkstra", "fastest"), default="fastest",
+                        help="planning a maze on the fly: the planner (default: fastest)")
+    add_timing_argument(parser, default="stuart",
+                        purpose="plans a maze on the fly and predicts each command's time")
+    add_profile_argument(parser, default=None,
+                         purpose="planning a maze on the fly (default: the program file's, else pivot)")
+    parser.add_argument("--maze", metavar="FILE",
+                        help="the maze the mouse is in: a program file made for another maze is "
+                             "refused (default: the maze an emu:// port names)")
+
+
+def add_board_arguments(parser: argparse.ArgumentParser) -> None:
+    """--port/--baud, the telemetry log and --json."""
+    add_port_arguments(parser)
+    parser.add_argument("--robot", metavar="NAME",
+                        help="telemetry goes to timing_data/NAME/ (default: emulator for emu://, else mouse)")
+    parser.add_argument("--telemetry-dir", metavar="DIR", default="timing_data",
+                        help="root folder of the telemetry logs (default: timing_data)")
+    parser.add_argument("--run-id", metavar="ID", help="telemetry file name (default: UTC time + random)")
+    parser.add_argument("--no-log", action="store_true", help="do not write a telemetry log")
+    parser.add_argument("--reconnect-timeout", type=float, default=5.0, metavar="S",
+                        help="how long to wait for a lost port to come back (default: 5)")
+    add_json_argument(parser)
+
+
+@dataclass
+class Loaded:
+    """The program to send and what is known about it."""
+
+    program: Any                 # export.program.Program
+    file: Any                    # export.program.ProgramFile
+    maze: Any | None             # planner.maze.Maze
+    maze_path: str | None
+    timing: Any | None           # planner.timing.TimingModel
+
+
+def _emu_maze(port: str) -> str | None:
+    if not port.startswith("emu://"):
+        return None
+    from firmware_bridge.links.emu import parse_emu_url
+
+    return str(parse_emu_url(port)["maze"])
+
+
+def load_program(args: argparse.Namespace) -> Loaded:
+    """The program of PROGRAM: read a program file (checked against the maze when one is known)
+    or plan a maze file now."""
+    from export.program import is_program_file, load_program_file, program_file_from_plan
+    from planner.formats import load_maze
+    from planner.timing import load_timing
+
+    maze_path = args.maze or _emu_maze(getattr(args, "port", "") or "")
+    maze = load_maze(maze_path) if maze_path else None
+    if is_program_file(args.program):
+        file = load_program_file(args.program)
+        if maze is not None:
+            file.check_maze(maze, maze_path)
+        elif file.maze:
+            try:
+                maze, maze_path = load_maze(file.maze), file.maze
+                file.check_maze(maze, maze_path)
+            except Exception:  # noqa: BLE001 - the named maze is only for the pose columns
+                maze, maze_path = None, None
+        timing_name = file.timing or args.timing
+    else:
+        from planner.plan import plan
+
+        maze_path = args.program
+        maze = load_maze(maze_path)
+        outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile or "pivot")
+        file = program_file_from_plan(outcome, maze, maze_path)
+        timing_name = outcome.timing or args.timing
+        if args.maze:
+            file.check_maze(load_maze(args.maze), args.maze)
+    timing = load_timing(timing_name) if timing_name else None
+    if file.predicted_s is None and timing is not None:
+        from planner.fastest import time_program
+
+        try:
+            from dataclasses import replace
+
+            file = replace(file, predicted_s=time_program(file.program.commands, timing).time_s,
+                           timing=timing_name)
+        except Exception:  # noqa: BLE001 - a program the model cannot time: no prediction
+            pass
+    return Loaded(file.program, file, maze, maze_path, timing)
+
+
+def open_board(args: argparse.Namespace) -> Any:
+    from firmware_bridge.links import open_link
+
+    return open_link(args.port, baud=args.baud)
+
+
+def make_recorder(args: argparse.Namespace, loaded: Loaded | None) -> Any:
+    if args.no_log:
+        return None
+    from firmware_bridge.recorder import TelemetryRecorder
+
+    robot = args.robot or ("emulator" if args.port.startswith("emu://") else "mouse")
+    return TelemetryRecorder(args.telemetry_dir, robot, run_id=args.run_id,
+                             timing=loaded.timing if loaded else None,
+                             timing_name=(loaded.file.timing or "") if loaded else "",
+                             profile=(loaded.file.profile or "") if loaded else "",
+                             maze=loaded.maze if loaded else None)
+
+
+class ProgressBar:
+    """``label [#####.....] done/total`` on stderr, only when stderr is a terminal."""
+
+    def __init__(self, label: str, total: int) -> None:
+        self.label = label
+        self.total = total
+        self.enabled = sys.stderr.isatty()
+        self._last = 0.0
+
+    def update(self, done: int, total: int | None = None) -> None:
+        if not self.enabled:
+            return
+        total = total or self.total
+        now = time.monotonic()
+        if now - self._last < 0.05 and done < total:
+            return
+        self._last = now
+        width = 30
+        filled = width * min(done, total) // max(total, 1)
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def summary(args: argparse.Namespace, session: Any, loaded: Loaded | None, **extra: Any) -> dict[str, Any]:
+    """The --json object: one vocabulary across commands."""
+    result: dict[str, Any] = {"port": args.port}
+    if loaded is not None:
+        result.update(maze=loaded.maze_path, program=loaded.program.text, commands=len(loaded.program),
+                      bytes=loaded.program.size, timing=loaded.file.timing, profile=loaded.file.profile)
+    stats = session.stats
+    if loaded is not None and loaded.file.predicted_s is not None:
+        stats.predicted_s = loaded.file.predicted_s
+    result.update(stats.as_json())
+    recorder = session.recorder
+    result["run_id"] = recorder.run_id if recorder is not None else None
+    result["telemetry"] = str(recorder.path) if recorder is not None and recorder.rows else None
+    result.update(extra)
+    return result
+
+
+def report(args: argparse.Namespace, result: dict[str, Any], text: str) -> None:
+    if args.json:
+        from micromouse.output import print_json
+
+        print_json(result)
+    else:
+        print(text)
+
+
+def fail_line(args: argparse.Namespace, result: dict[str, Any], error: BaseException) -> None:
+    """A problem found while running (a crash): one line, and the summary under --json."""
+    if args.json:
+        from micromouse.output import print_json
+
+        print_json({**result, "error": str(error), "file": getattr(error, "path", None)})
+    print(f"micromouse: {error}", file=sys.stderr)
+
+
+def add_common(parser: argparse.ArgumentParser) -> None:
+    add_board_arguments(parser)
+
+
+__all__ = ["add_program_arguments", "add_board_arguments", "load_program", "open_board",
+           "make_recorder", "ProgressBar", "summary", "report", "fail_line", "add_json_argument",
+           "add_port_arguments", "add_profile_argument", "add_timing_argument"]

@@ -1,0 +1,87 @@
+"""``micromouse emulate MAZE --pty`` (or ``--tcp PORT``): serve the mock MCU in real time.
+
+``--pty`` opens a raw pseudo-terminal and prints its path: ``micromouse stream``, ``flash``,
+``run``, ``monitor``, ``screen`` or ``minicom`` open it as a serial port. ``--tcp PORT`` serves
+the same on 127.0.0.1:PORT (``--port socket://127.0.0.1:PORT`` or ``tcp://127.0.0.1:PORT``).
+The emulated mouse drives through MAZE under a hidden true motion model (``--truth FILE``;
+default ``firmware_bridge/truth/default.toml``), crashes into walls, and can inject wire
+faults and resets. Runs until Ctrl-C or ``--seconds``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from micromouse.options import add_json_argument
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("emulate", help="serve the mock MCU on a pty or a TCP port",
+                            description=__doc__)
+    parser.add_argument("maze", metavar="MAZE", help="maze file the emulated mouse drives in")
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)")
+    where.add_argument("--tcp", type=int, metavar="PORT", help="serve on 127.0.0.1:PORT (0: any free port)")
+    parser.add_argument("--link", metavar="PATH", help="with --pty: also make PATH a symlink to the pty")
+    parser.add_argument("--truth", metavar="FILE", help="hidden motion model TOML (default, fast, or a file)")
+    parser.add_argument("--baud", type=int, default=115200, metavar="RATE", help="UART rate (default: 115200)")
+    parser.add_argument("--seed", type=int, default=1, help="seeds faults, resets and motion noise (default: 1)")
+    parser.add_argument("--faults", type=float, default=0.0, metavar="RATE",
+                        help="byte error rate on both wires, 0..1 (default: 0)")
+    parser.add_argument("--resets", type=float, default=0.0, metavar="S",
+                        help="mean seconds between random warm resets (default: 0, none)")
+    parser.add_argument("--rx-rate", type=float, default=None, metavar="BYTES_PER_S",
+                        help="how fast the board drains its RX ring (default: twice the line rate)")
+    parser.add_argument("--program-capacity", type=int, default=4096, metavar="BYTES")
+    parser.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import sys
+    import time
+
+    from firmware_bridge.emulator import Emulator, EmulatorConfig, load_truth
+    from firmware_bridge.errors import BadLinkURL, PortBusy
+    from firmware_bridge.links.serve import EmulatorServer, PtyEndpoint, TcpEndpoint
+    from micromouse.exit_codes import EXIT_OK
+    from planner.formats import load_maze
+
+    if not 0 <= args.faults < 1:
+        raise BadLinkURL("--faults must be in 0..1")
+    maze = load_maze(args.maze)
+    config = EmulatorConfig(seed=args.seed, baud=args.baud, faults=args.faults, resets=args.resets,
+                            rx_rate=args.rx_rate, program_capacity=args.program_capacity)
+    emulator = Emulator(maze, load_truth(args.truth), config)
+    if args.pty:
+        endpoint = PtyEndpoint(args.link)
+        port = endpoint.path
+    else:
+        try:
+            endpoint = TcpEndpoint(args.tcp)
+        except OSError as error:
+            raise PortBusy(f"cannot serve on 127.0.0.1:{args.tcp}: {error.strerror}") from None
+        port = endpoint.path
+    server = EmulatorServer(emulator, endpoint)
+    info = {"port": port, "maze": args.maze, "baud": args.baud, "truth": emulator.truth.path,
+            "faults": args.faults, "seed": args.seed}
+    if args.json:
+        print(json.dumps(info))
+    else:
+        print(f"emulating {args.maze} on {port} at {args.baud} baud (Ctrl-C to end)")
+    sys.stdout.flush()
+    server.start()
+    try:
+        end = None if args.seconds is None else time.monotonic() + args.seconds
+        while end is None or time.monotonic() < end:
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.stop()
+    done = len(emulator.executed_log)
+    print(f"emulator: {done} commands executed, {len(emulator.crashes)} crashes, "
+          f"{emulator.resets} resets, mouse at cell {emulator.cell()}", file=sys.stderr)
+    return EXIT_OK

@@ -1,0 +1,60 @@
+"""``micromouse stream PROGRAM --port P``: send a program live, with flow control.
+
+PROGRAM is a program file (``micromouse plan MAZE -o FILE``) or a maze file planned on the fly.
+Every executed command's telemetry is appended to ``timing_data/<robot>/<run-id>.csv`` as it
+arrives. Ctrl-C stops the mouse first, then exits. A port lost mid-stream is reopened for
+``--reconnect-timeout`` seconds and the stream resumes where the board says it is: nothing is
+lost or run twice.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from micromouse.commands._board import add_board_arguments, add_program_arguments
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("stream", help="send a program live to a mouse (or the emulator)",
+                            description=__doc__)
+    add_program_arguments(parser)
+    add_board_arguments(parser)
+    parser.add_argument("--from", dest="first", type=int, default=0, metavar="N",
+                        help="start at command N (resume a stream whose port was lost)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from firmware_bridge.errors import BadLinkURL, Crashed
+    from firmware_bridge.session import Session
+    from micromouse.commands._board import (ProgressBar, fail_line, load_program, make_recorder,
+                                            open_board, report, summary)
+    from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
+
+    loaded = load_program(args)
+    if not 0 <= args.first <= len(loaded.program):
+        raise BadLinkURL(f"--from {args.first}: the program has {len(loaded.program)} commands")
+    link = open_board(args)
+    bar = ProgressBar("stream", len(loaded.program))
+    session = Session(link, recorder=make_recorder(args, loaded), reconnect_timeout=args.reconnect_timeout,
+                      on_progress=lambda done, total: bar.update(done + args.first, len(loaded.program)))
+    try:
+        try:
+            session.stream(loaded.program, first=args.first)
+        finally:
+            bar.close()
+        emulator = getattr(link, "emulator", None)
+        extra = {"at_goal": emulator.at_goal()} if emulator is not None else {}
+        result = summary(args, session, loaded, **extra)
+        report(args, result, f"streamed {result['commands_executed']} of {len(loaded.program) - args.first} "
+                             f"commands to {args.port} in {result['elapsed_s']:.2f} s "
+                             f"(measured {result['measured_s']:.2f} s"
+                             + (f", predicted {result['predicted_s']:.2f} s" if result["predicted_s"] else "")
+                             + f"; {result['retransmits']} retransmits, {result['resets_seen']} resets)"
+                             + (f"; telemetry: {result['telemetry']}" if result["telemetry"] else ""))
+        return EXIT_OK
+    except Crashed as error:
+        fail_line(args, summary(args, session, loaded), error)
+        return EXIT_PROBLEMS
+    finally:
+        session.close()
