@@ -38,6 +38,7 @@ from protocol.events import (Connected, Executed, LinkLost, LinkRestored, McuErr
 from protocol.frames import FrameDecoder, crc32
 from protocol.host import HostLink, HostState
 
+UPLOAD_MESSAGES = (M.UploadBegin.ID, M.UploadChunk.ID, M.UploadCommit.ID)
 UPLOAD_ERRORS = ("upload_too_large", "upload_crc_mismatch", "upload_bad_offset", "upload_incomplete",
                  "upload_not_begun", "busy")
 
@@ -224,7 +225,12 @@ class Session:
                 if event.code == CRASH_CODE:
                     self.watch.crash = event
                     self.host.stop()          # make sure nothing else runs; keep the link
-                elif event.name in UPLOAD_ERRORS and self.host._uploading is None:
+                elif event.ref_msg == M.Run.ID:
+                    # HostLink reports RunFailed only after the run's ack, which the MCU sends
+                    # after its error: the refusal itself is the answer
+                    if self.watch.run_request is not None and self.watch.run_done is None:
+                        self.watch.run_done = f"failed: {event.name}"
+                elif event.name in UPLOAD_ERRORS and event.ref_msg in UPLOAD_MESSAGES:
                     self.watch.upload_error = event.name
             elif isinstance(event, ProgramStored):
                 self.watch.stored = event

@@ -1,0 +1,117 @@
+"""The integration suite, written once, run over every backend (see conftest.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from export.program import Program, compile_program
+from firmware_bridge.errors import Crashed, ProgramTooLarge
+from firmware_bridge.recorder import TelemetryRecorder
+from firmware_bridge.session import Session
+from planner.formats import load_maze
+from planner.plan import plan
+from planner.telemetry import read_telemetry
+from planner.timing import load_timing
+
+
+def goal_program(maze_path) -> Program:
+    maze = load_maze(maze_path)
+    return compile_program(plan(maze, "fastest", timing="stuart").program)
+
+
+def stream_log(emulator):
+    return [(r.index, r.raw) for r in emulator.executed_log if r.source == "stream"]
+
+
+def test_handshake_reports_what_the_board_holds(board_factory):
+    board = board_factory()
+    identify = Session(board.link).connect()
+    assert identify.stream_capacity > 0 and identify.program_capacity > 0 and identify.rx_capacity > 0
+
+
+def test_stream_drives_to_the_goal_once_with_telemetry_logged(board_factory, maze_path, tmp_path):
+    board = board_factory()
+    maze = load_maze(maze_path)
+    program = goal_program(maze_path)
+    recorder = TelemetryRecorder(tmp_path, "bot", timing=load_timing("stuart"), maze=maze)
+    session = Session(board.link, recorder=recorder)
+    stats = session.stream(program)
+    assert stats.commands_executed == len(program)
+    if board.emulator is not None:
+        assert board.emulator.at_goal()
+        assert stream_log(board.emulator) == list(enumerate(program.opcode_chunks()))
+    rows = read_telemetry(recorder.path)
+    assert [r.index for r in rows] == list(range(len(program)))
+    assert [r.command for r in rows] == [c.text for c in program.commands]
+    assert all(r.measured_s > 0 and r.predicted_s is not None and r.x is not None for r in rows)
+    final = rows[-1]
+    assert ((final.x - 1) // 2, (final.y - 1) // 2) in maze.goals
+
+
+def test_flash_then_run_the_stored_program(board_factory, maze_path):
+    board = board_factory()
+    program = goal_program(maze_path)
+    session = Session(board.link)
+    session.flash(program)
+    session.run_stored(program)
+    if board.emulator is not None:
+        ran = [r.raw for r in board.emulator.executed_log if r.source == "program"]
+        assert ran == list(program.opcode_chunks())
+        assert board.emulator.at_goal()
+        assert board.emulator.mcu.program_crc == program.crc32
+
+
+def test_an_interrupted_flash_leaves_the_old_program(board_factory, maze_path):
+    board = board_factory()
+    old = goal_program(maze_path)
+    session = Session(board.link)
+    session.flash(old)
+    new = Program.from_text(" ".join(["L", "R"] * 600))
+    session.host.upload(new.to_bytes())
+    for _ in range(5):            # part of the upload is on its way ...
+        session.step()
+    # ... and the host process dies (Ctrl-C, a crash): a new one connects to the same board
+    rerun = Session(board.link)
+    rerun.run_stored(old)         # the old program is still the stored one and runs
+    if board.emulator is not None:
+        assert board.emulator.mcu.program_crc == old.crc32
+
+
+def test_stop_overrides_the_queue(board_factory):
+    board = board_factory()
+    program = Program.from_text(" ".join(["L", "R"] * 200))
+    session = Session(board.link)
+    session.connect()
+    session.host.stream(program.motions)
+    while session.host.executed < 20:
+        session.step()
+    stopped = session.stop()
+    assert stopped is not None and stopped.discarded > 0
+    ran = session.host.executed
+    assert ran < len(program)
+    for _ in range(20):
+        session.step()
+    if board.emulator is not None:
+        assert len(stream_log(board.emulator)) == ran
+
+
+def test_driving_into_a_wall_is_a_crash_with_its_telemetry(board_factory, maze_path, tmp_path):
+    board = board_factory()
+    maze = load_maze(maze_path)
+    program = Program.from_text("F1 L F3 R F2")        # the first turn faces the west boundary
+    recorder = TelemetryRecorder(tmp_path, "bot", maze=maze)
+    session = Session(board.link, recorder=recorder)
+    with pytest.raises(Crashed, match="crashed into a wall at command 2 \\(F3\\)"):
+        session.stream(program)
+    rows = read_telemetry(recorder.path)
+    assert rows[-1].index == 2 and rows[-1].crashed == 1
+    if board.emulator is not None:
+        assert [r.index for r in board.emulator.crashes] == [2]
+        assert len(stream_log(board.emulator)) == 3     # nothing after the crash ran
+
+
+def test_a_program_larger_than_the_store_is_refused_before_upload(board_factory):
+    board = board_factory(program_capacity=16)
+    session = Session(board.link)
+    with pytest.raises(ProgramTooLarge, match="20 bytes; .* stores at most 16"):
+        session.flash(Program.from_text(" ".join(["L"] * 20)))
