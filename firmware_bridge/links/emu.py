@@ -104,7 +104,8 @@ class EmuLink(Link):
 
     def __init__(self, channel: str, *, baud: int | None = None, emulator: Emulator | None = None) -> None:
         self.options = parse_emu_url(channel)
-        super().__init__(channel, baud=self.options.get("baud", baud))
+        # the host's line rate is what it asked for; the board's is the URL's (they may differ)
+        super().__init__(channel, baud=baud if baud is not None else self.options.get("baud"))
         self.emulator = emulator or emulator_from_options(self.options, host_baud=baud)
         self.speed = float(self.options.get("speed", 0.0))
         self._virtual_now = 0.0
