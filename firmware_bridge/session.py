@@ -305,7 +305,7 @@ class Session:
         """Upload, verify and commit ``program`` (the old one stays valid until the commit)."""
         data = program.to_bytes()
         identify = self.connect() if self.host.state is not HostState.CONNECTED else self.host.identify
-        capacity = identify.program_capacity  # type: ignore[attr-defined]
+        capacity: int = getattr(identify, "program_capacity")
         if len(data) > capacity:
             raise ProgramTooLarge(f"program is {len(data)} bytes; {self.link.channel} stores at most {capacity}")
         self._progress_total = len(data)
@@ -370,6 +370,7 @@ class Session:
     def stop(self, timeout: float = 2.0) -> Stopped | None:
         """Stop the mouse now (overtakes everything queued) and wait for the board to confirm."""
         self.watch.stopped = None
+        self.on_progress = None             # a progress bar must not interrupt the stop
         self.host.stop()
         self._finish_stop(timeout)
         return self.watch.stopped

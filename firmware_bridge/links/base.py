@@ -96,7 +96,7 @@ def load_backend(name: str) -> Callable[..., Link]:
     except KeyError:
         raise BadLinkURL(f"no link backend {name!r} (known: {', '.join(sorted(BACKENDS))})") from None
     cls: Any = getattr(importlib.import_module(module_name), class_name)
-    return cls  # type: ignore[no-any-return]
+    return cls  # type: ignore[no-any-return, unused-ignore]
 
 
 def open_link(channel: str, *, baud: int | None = None, **options: Any) -> Link:

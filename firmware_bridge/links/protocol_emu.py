@@ -15,7 +15,7 @@ import serial
 from firmware_bridge.errors import BridgeError
 
 
-class Serial(serial.SerialBase):  # type: ignore[misc]
+class Serial(serial.SerialBase):  # type: ignore[misc, unused-ignore]
     """The mock MCU as a pyserial port."""
 
     def open(self) -> None:

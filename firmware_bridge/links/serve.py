@@ -153,7 +153,7 @@ class EmulatorServer:
 
     @property
     def path(self) -> str:
-        return self.endpoint.path  # type: ignore[attr-defined, no-any-return]
+        return str(getattr(self.endpoint, "path"))
 
     def now(self) -> float:
         return time.monotonic() - self._t0

@@ -55,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
     config = EmulatorConfig(seed=args.seed, baud=args.baud, faults=args.faults, resets=args.resets,
                             rx_rate=args.rx_rate, program_capacity=args.program_capacity)
     emulator = Emulator(maze, load_truth(args.truth), config)
+    endpoint: PtyEndpoint | TcpEndpoint
     if args.pty:
         endpoint = PtyEndpoint(args.link)
         port = endpoint.path
