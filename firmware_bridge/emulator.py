@@ -277,6 +277,9 @@ class Emulator:
         self._grid = lattice_open(maze)
         self.mouse = MouseState(start_pose(maze))
         self.crashes: list[CrashReport] = []
+        # walls the mouse's sensors saw after each command, by (source, index): protocol v1
+        # telemetry has no field for them, so only an in-process host can read them
+        self.sensed: dict[tuple[str, int], str] = {}
         self._crash_pending: CrashReport | None = None
         self.now = 0.0
         self.resets = 0
@@ -344,6 +347,7 @@ class Emulator:
             x, y = nx, ny
         mouse.pose = (x, y, end_heading)
         mouse.trail.append(mouse.pose)
+        self.sensed[(source, index)] = self.sensed_walls()
         mouse.speed = model.exit_speed(command, entry, exit_)
         mouse.previous = command
         mouse.driving_s += t

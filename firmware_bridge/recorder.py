@@ -126,7 +126,7 @@ class TelemetryRecorder:
             self._writer = TelemetryWriter(self.path)
         return self._writer
 
-    def record(self, telemetry: Any, *, crashed: bool = False) -> TelemetryRow:
+    def record(self, telemetry: Any, *, crashed: bool = False, walls: str = "") -> TelemetryRow:
         source = "stream" if telemetry.source == 0 else "program"
         index = telemetry.index + (self._offset if source == self._source else 0)
         expected = self._expected[index] if 0 <= index < len(self._expected) else None
@@ -146,7 +146,7 @@ class TelemetryRecorder:
             start_tick_ms=telemetry.start_tick,
             speed_mm_s=telemetry.speed_mm_s, position_error_mm=telemetry.position_error_mm,
             x=pose[0] if pose else None, y=pose[1] if pose else None,
-            heading=pose[2] if pose else None, crashed=int(crashed),
+            heading=pose[2] if pose else None, walls=walls, crashed=int(crashed),
             timing=self.timing_name, profile=self.profile, received_at=time.time())
         self._open().write(row)
         self.rows += 1

@@ -262,7 +262,10 @@ class Session:
         crash = self.watch.crash
         crashed = crash is not None and crash.detail == telemetry.index
         if self.recorder is not None:
-            self.recorder.record(telemetry, crashed=crashed)
+            emulator = getattr(self.link, "emulator", None)   # in-process: its sensors' walls
+            walls = emulator.sensed.get(("stream" if telemetry.source == 0 else "program", telemetry.index), "") \
+                if emulator is not None else ""
+            self.recorder.record(telemetry, crashed=crashed, walls=walls)
             self.stats.telemetry_rows = self.recorder.rows
         if self.on_telemetry is not None:
             self.on_telemetry(telemetry)

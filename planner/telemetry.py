@@ -32,7 +32,8 @@ x                   int     pose after the command: lattice x (cell centre = 2*c
 y                   int     pose after the command: lattice y
 heading             int     pose after the command: heading in 45 degree steps, 0 = north
 walls               str     walls sensed at the end pose, ``NESW`` letters present = wall
-                            (empty: the link does not report them)
+                            (empty: not reported; protocol v1 telemetry has no wall field,
+                            so only the in-process emulator ``emu://`` fills it today)
 crashed             int     1 when the command ended against a wall (the run stops there)
 timing              str     the timing model the prediction used (preset name or file)
 profile             str     the command profile of the program

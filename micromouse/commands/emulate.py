@@ -33,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--rx-rate", type=float, default=None, metavar="BYTES_PER_S",
                         help="how fast the board drains its RX ring (default: twice the line rate)")
     parser.add_argument("--program-capacity", type=int, default=4096, metavar="BYTES")
+    parser.add_argument("--no-telemetry", action="store_true",
+                        help="send no telemetry (the downlink then carries only acks and status)")
     parser.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds")
     add_json_argument(parser)
     parser.set_defaults(func=run)
@@ -40,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import signal
     import sys
     import time
 
@@ -53,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
         raise BadLinkURL("--faults must be in 0..1")
     maze = load_maze(args.maze)
     config = EmulatorConfig(seed=args.seed, baud=args.baud, faults=args.faults, resets=args.resets,
-                            rx_rate=args.rx_rate, program_capacity=args.program_capacity)
+                            rx_rate=args.rx_rate, program_capacity=args.program_capacity,
+                            telemetry=not args.no_telemetry)
     emulator = Emulator(maze, load_truth(args.truth), config)
     endpoint: PtyEndpoint | TcpEndpoint
     if args.pty:
@@ -73,6 +77,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"emulating {args.maze} on {port} at {args.baud} baud (Ctrl-C to end)")
     sys.stdout.flush()
+    def interrupted(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupted)   # a service manager's stop ends it like Ctrl-C
     server.start()
     try:
         end = None if args.seconds is None else time.monotonic() + args.seconds

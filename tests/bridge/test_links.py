@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -117,6 +116,6 @@ def test_emulate_pty_then_stream_on_the_printed_path_reaches_the_goal(tmp_path):
         assert len(rows) == result["commands"]
         assert Path(result["telemetry"]).parent == tmp_path / "td" / "mouse"
     finally:
-        server.send_signal(signal.SIGINT)           # Ctrl-C: the emulator says what it did
+        server.terminate()                          # SIGTERM ends it like Ctrl-C, with its summary
         _, err = server.communicate(timeout=10)
     assert "commands executed, 0 crashes" in err
