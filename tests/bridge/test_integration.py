@@ -45,7 +45,10 @@ def test_stream_drives_to_the_goal_once_with_telemetry_logged(board_factory, maz
     assert [r.command for r in rows] == [c.text for c in program.commands]
     assert all(r.measured_s > 0 and r.predicted_s is not None and r.x is not None for r in rows)
     if board.link.backend == "emu":                     # in-process: the sensors' walls too
-        assert all(r.walls for r in rows if r.x % 2 and r.y % 2)
+        from planner.maze import Heading
+        for r in rows:
+            cell = ((r.x - 1) // 2, (r.y - 1) // 2)
+            assert r.walls == "".join(h.letter for h in Heading if not maze.is_open(cell, h))
     final = rows[-1]
     assert ((final.x - 1) // 2, (final.y - 1) // 2) in maze.goals
 
