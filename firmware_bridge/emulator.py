@@ -300,7 +300,8 @@ class Emulator:
             nxt = program[pc + 1] if pc + 1 < len(program) else None
             return "program", pc, self._decode(nxt) if nxt else None
         nxt_raw = mcu.buffer[0] if mcu.buffer else None
-        return "stream", mcu.executed, self._decode(nxt_raw) if nxt_raw else None
+        # at most once: McuLink advances (and retains) executed before the motion starts
+        return "stream", mcu.executed - 1, self._decode(nxt_raw) if nxt_raw else None
 
     @staticmethod
     def _decode(raw: bytes) -> Command | None:
@@ -375,7 +376,7 @@ class Emulator:
         mcu = self.mcu
         ref = M.Stream.ID if report.source == "stream" else M.Run.ID
         error = encode_frame(M.to_frame(M.Error(CRASH_CODE, ref, report.index & 0xFFFFFFFF), session=mcu.session))
-        mcu._end_session(now)
+        mcu._end_session()
         frames = [item for item in FrameDecoder().feed(out) if not isinstance(item, Exception)]
         pieces: list[bytes] = []
         placed = False

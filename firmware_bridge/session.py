@@ -296,6 +296,7 @@ class Session:
         self.stats.commands_sent += len(indices)
         try:
             self._pump_until(lambda: self.host.executed >= indices.stop)
+            self._await_telemetry(0, indices)
         except KeyboardInterrupt:
             self.stop()
             raise
@@ -303,6 +304,19 @@ class Session:
             self._finish_stop()
             raise self._crashed(program, first - base)
         return self.stats
+
+    def _await_telemetry(self, source: int, indices: range, grace: float = 1.0) -> None:
+        """Executed is reported as a command starts, and acks overtake telemetry in the MCU's
+        transmit queue: give the last records up to ``grace`` seconds to arrive (telemetry is
+        best effort; only when some arrived at all)."""
+        if not any(s == source and i in indices for s, i, _ in self._seen):
+            return
+        deadline = self.link.time() + grace
+        while self.link.time() < deadline and self.watch.crash is None:
+            have = {i for s, i, _ in self._seen if s == source}
+            if all(i in have for i in indices):
+                return
+            self.step()
 
     def flash(self, program: Program, *, timeout: float = 60.0) -> SessionStats:
         """Upload, verify and commit ``program`` (the old one stays valid until the commit)."""

@@ -14,6 +14,7 @@ from samples import CLEAN
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = str(ROOT / "mazes" / "headline.txt")
+EMU = f"emu://?maze={HEADLINE}&truth=fast&speed=0"
 
 
 def documented_names() -> set[str]:
@@ -56,6 +57,10 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
         ["maze", "check", "--json", HEADLINE, files["clean"], files["missing"]],
         ["maze", "generate", "--kind", "partial-braid", "--size", "5x5", "-o",
          files["generated"], "--json"],
+        ["stream", HEADLINE, "--port", EMU, "--json", "--no-log"],
+        ["flash", HEADLINE, "--port", EMU, "--json"],
+        ["run", "--port", EMU, "--json", "--no-log"],
+        ["monitor", "--port", EMU, "--seconds", "0.5", "--json", "--no-log"],
     ]
 
 

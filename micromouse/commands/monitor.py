@@ -1,7 +1,8 @@
 """``micromouse monitor --port P``: print the mouse's telemetry as it arrives (and log it).
 
 Runs until Ctrl-C, or for ``--seconds S``. One line per executed command: index, command,
-measured duration; ``--json`` prints one JSON object per line as they arrive, then the summary.
+measured duration. ``--json`` prints JSON Lines: one object per record as it arrives
+(``source``, ``index``, ``command``, ``measured_s``), then the summary object on the last line.
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ def run(args: argparse.Namespace) -> int:
     from firmware_bridge.session import Session
     from micromouse.commands._board import make_recorder, open_board, summary
     from micromouse.exit_codes import EXIT_OK
-    from micromouse.output import print_json
 
     link = open_board(args)
     recorder = make_recorder(args, None)
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         session.monitor(args.seconds)
         result = summary(args, session, None)
         if args.json:
-            print_json(result)
+            print(json.dumps(result))
         else:
             print(f"{result['telemetry_rows']} telemetry records in {result['elapsed_s']:.1f} s", file=sys.stderr)
         return EXIT_OK

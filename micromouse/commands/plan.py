@@ -36,13 +36,21 @@ def run(args: argparse.Namespace) -> int:
     from planner.plan import plan
 
     maze = load_maze(args.maze)
+    if args.output:
+        from micromouse.output import output_path
+
+        output_path(args.output)  # refuse a folder outside this one before any work
     with about_maze(args.maze):
         outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
                        turn_cost=args.turn_cost)
     if args.output:
         from export.program import write_plan_program
+        from micromouse.output import write_failed
 
-        write_plan_program(args.output, outcome, maze, args.maze)
+        try:
+            write_plan_program(args.output, outcome, maze, args.maze)
+        except OSError as error:
+            raise write_failed(args.output, error) from None
     if args.json:
         print_json(outcome.as_json(args.maze))
         return 0

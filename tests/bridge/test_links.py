@@ -119,3 +119,18 @@ def test_emulate_pty_then_stream_on_the_printed_path_reaches_the_goal(tmp_path):
         server.terminate()                          # SIGTERM ends it like Ctrl-C, with its summary
         _, err = server.communicate(timeout=10)
     assert "commands executed, 0 crashes" in err
+
+
+def test_plan_writes_a_program_file_that_stream_reads(tmp_path, monkeypatch, capsys):
+    from export.program import load_program_file
+    from micromouse.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["plan", str(MAZE), "--planner", "fastest", "-o", "out/run.prog"]) == 0
+    file = load_program_file(tmp_path / "out" / "run.prog")
+    assert file.planner == "fastest" and file.timing == "stuart" and file.predicted_s > 0
+    capsys.readouterr()
+    assert main(["stream", "out/run.prog", "--port", EMU, "--json", "--no-log"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["program"] == file.program.text and result["predicted_s"] == file.predicted_s
+    assert main(["plan", str(MAZE), "-o", "/nonexistent-folder/run.prog"]) == 2
