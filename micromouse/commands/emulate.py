@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import add_json_argument
+from micromouse.options import add_json_argument, plain
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("emulate", help="serve the mock MCU on a pty or a TCP port",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("maze", metavar="MAZE", help="maze file the emulated mouse drives in")
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)")
@@ -32,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="mean seconds between random warm resets (default: 0, none)")
     parser.add_argument("--rx-rate", type=float, default=None, metavar="BYTES_PER_S",
                         help="how fast the board drains its RX ring (default: twice the line rate)")
-    parser.add_argument("--program-capacity", type=int, default=4096, metavar="BYTES")
+    parser.add_argument("--program-capacity", type=int, default=4096, metavar="BYTES",
+                        help="bytes the program store holds (default: 4096)")
     parser.add_argument("--no-telemetry", action="store_true",
                         help="send no telemetry (the downlink then carries only acks and status)")
     parser.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds")

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import argparse
 
+from micromouse.options import plain
 from micromouse.commands._board import add_board_arguments, add_program_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("flash", help="store a program on the mouse", description=__doc__)
+    parser = sub.add_parser("flash", help="store a program on the mouse", description=plain(__doc__))
     add_program_arguments(parser)
     add_board_arguments(parser)
     parser.set_defaults(func=run, no_log=True)

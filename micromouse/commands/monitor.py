@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import argparse
 
+from micromouse.options import plain
 from micromouse.commands._board import add_board_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("monitor", help="print telemetry from the mouse as it arrives",
-                            description=__doc__)
+                            description=plain(__doc__))
     add_board_arguments(parser)
     parser.add_argument("--seconds", type=float, default=None, metavar="S",
                         help="stop after S seconds of link time (default: until Ctrl-C)")

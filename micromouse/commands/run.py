@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import argparse
 
+from micromouse.options import plain
 from micromouse.commands._board import add_board_arguments, add_program_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("run", help="run the program stored on the mouse", description=__doc__)
+    parser = sub.add_parser("run", help="run the program stored on the mouse", description=plain(__doc__))
     add_program_arguments(parser, required=False)
     add_board_arguments(parser)
     parser.add_argument("--timeout", type=float, default=None, metavar="S",

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import argparse
 
+from micromouse.options import plain
 from micromouse.commands._board import add_board_arguments, add_program_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("stream", help="send a program live to a mouse (or the emulator)",
-                            description=__doc__)
+                            description=plain(__doc__))
     add_program_arguments(parser)
     add_board_arguments(parser)
     parser.add_argument("--from", dest="first", type=int, default=0, metavar="N",
