@@ -81,3 +81,18 @@ def test_the_wire_paces_bytes_at_the_baud_and_injects_each_fault_kind():
     noisy.send(sent, 0.0)
     got = b"".join(c for _, c in noisy.receive(1e9))
     assert got != sent and noisy.faults > 500 and len(got) != len(sent)
+
+
+def test_the_rx_ring_is_finite_and_drops_what_overflows_it():
+    # a pty buffers ~20 KB and never drops; the emulated UART ring does, when its main loop is
+    # slower than the line and a host ignores the byte window
+    link = open_link(f"emu://?maze={MAZE}&speed=0&rx_rate=500&rx_capacity=256")
+    from protocol import messages as M
+    from protocol.frames import encode_frame
+
+    flood = b"".join(encode_frame(M.to_frame(M.Ping(i + 1), session=9)) for i in range(200))
+    link.write(flood)
+    link.wait(2.0)
+    mcu = link.emulator.mcu
+    assert mcu.rx_dropped > 0 and mcu.rx_peak <= 256
+    assert Session(link).connect() is not None      # and a well-behaved host still gets through
