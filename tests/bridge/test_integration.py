@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from export.program import Program, compile_program
@@ -100,7 +102,9 @@ def test_stop_overrides_the_queue(board_factory):
         assert len(stream_log(board.emulator)) == ran
 
 
-def test_driving_into_a_wall_is_a_crash_with_its_telemetry(board_factory, maze_path, tmp_path):
+def test_driving_into_a_wall_is_a_crash_with_its_telemetry(board_factory, maze_path, tmp_path, backend):
+    if backend == "hardware" and os.environ.get("MICROMOUSE_TEST_CRASH") != "1":
+        pytest.skip("drives a real mouse into a wall: set MICROMOUSE_TEST_CRASH=1 to allow it")
     board = board_factory()
     maze = load_maze(maze_path)
     program = Program.from_text("F1 L F3 R F2")        # the first turn faces the west boundary
