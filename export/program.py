@@ -47,7 +47,7 @@ import re
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable
 
 from export.errors import (MazeMismatchError, ProgramEncodingError, ProgramFileError,
                            ProgramFileMissing)
@@ -384,7 +384,3 @@ def write_plan_program(path: str | os.PathLike[str], outcome: Any, maze: Maze, m
     save_program_file(path, file)
     return file
 
-
-def header_of(file: ProgramFile) -> Mapping[str, Any]:
-    """The header values as written (for --json summaries)."""
-    return file.header()

@@ -39,7 +39,7 @@ from typing import Any, Mapping
 
 from export.program import motion_to_command
 from firmware_bridge.errors import TruthError
-from planner.commands import Command, Op
+from planner.commands import Command
 from planner.errors import PlannerError
 from planner.fastest import command_steps, lattice_open, start_pose
 from planner.maze import Heading, Maze
@@ -497,5 +497,3 @@ def describe_crash(report: CrashReport) -> str:
     return (f"crashed into a wall at {where} heading {heading_name(d)} during {report.source} "
             f"command {report.index} ({report.command.text})")
 
-
-_ = Op  # Op is part of this module's vocabulary (Command.op); keep the import explicit

@@ -26,12 +26,13 @@ from typing import Any, Callable
 
 from export.program import Program
 from firmware_bridge.emulator import CRASH_CODE
-from firmware_bridge.errors import (Crashed, NoAnswer, PortLost, ProgramTooLarge, RunFailedError)
+from firmware_bridge.errors import (BridgeError, Crashed, NoAnswer, PortLost, ProgramTooLarge,
+                                    RunFailedError)
 from firmware_bridge.links.base import Link
 from firmware_bridge.recorder import TelemetryRecorder
 from protocol import messages as M
 from protocol.config import LinkConfig
-from protocol.errors import ProtocolTimeoutError
+from protocol.errors import MessageError, ProtocolTimeoutError
 from protocol.events import (Connected, Executed, LinkLost, LinkRestored, McuError, McuReset,
                              ProgramStored, RunFailed, RunFinished, RunLost, RunStarted, SessionLost,
                              Stopped, TelemetryReceived, UploadRestarted)
@@ -128,7 +129,7 @@ class Session:
                 continue
             try:
                 message = M.from_frame(item)
-            except Exception:  # noqa: BLE001 - a frame the host machine will count as bad
+            except MessageError:   # the host machine counts it as a bad frame
                 continue
             if isinstance(message, M.Status):
                 self.status = message
@@ -173,9 +174,7 @@ class Session:
             self._pause(0.2)
             try:
                 self.link.reopen()
-            except PortLost:
-                continue
-            except Exception:  # noqa: BLE001 - the port is still gone (OSError, SerialException)
+            except (BridgeError, OSError):   # still gone (PortLost, PortNotFound, PortBusy ...)
                 continue
             self.stats.reconnects += 1
             return

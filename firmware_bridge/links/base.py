@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import time
 from abc import ABC, abstractmethod
-from typing import Any, Callable, ClassVar, TypeVar
+from typing import Any, Callable, ClassVar
 
 from firmware_bridge.errors import BadLinkURL
 
@@ -73,9 +73,6 @@ BACKENDS: dict[str, str] = {
     "serial": "firmware_bridge.links.serial_port:SerialLink",
 }
 """Backend name -> ``module:Class``, imported when first used (python-can's registry)."""
-
-L = TypeVar("L", bound=type)
-
 
 def register_backend(name: str, target: str) -> None:
     """Add a backend: ``target`` is ``"package.module:Class"``."""

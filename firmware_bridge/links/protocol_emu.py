@@ -13,6 +13,7 @@ from typing import Any
 import serial
 
 from firmware_bridge.errors import BridgeError
+from planner.errors import PlannerError
 
 
 class Serial(serial.SerialBase):  # type: ignore[misc, unused-ignore]
@@ -28,9 +29,7 @@ class Serial(serial.SerialBase):  # type: ignore[misc, unused-ignore]
             self._link = EmuLink(url, baud=self._baudrate)
             if self._link.speed == 0:    # the caller's clock is real: so is the board's
                 self._link.speed = 1.0
-        except BridgeError as error:
-            raise serial.SerialException(str(error)) from None
-        except Exception as error:  # a bad maze file etc.: pyserial callers expect SerialException
+        except (BridgeError, PlannerError, OSError) as error:  # pyserial callers expect SerialException
             raise serial.SerialException(str(error)) from None
         self._buffer = bytearray()
         self.is_open = True

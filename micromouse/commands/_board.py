@@ -67,7 +67,8 @@ def load_program(args: argparse.Namespace) -> Loaded:
     """The program of PROGRAM: read a program file (checked against the maze when one is known)
     or plan a maze file now."""
     from export.program import is_program_file, load_program_file, program_file_from_plan
-    from planner.formats import load_maze
+    from micromouse.inputs import about_maze, load_maze
+    from planner.errors import PlannerError
     from planner.timing import load_timing
 
     maze_path = args.maze or _emu_maze(getattr(args, "port", "") or "")
@@ -80,7 +81,7 @@ def load_program(args: argparse.Namespace) -> Loaded:
             try:
                 maze, maze_path = load_maze(file.maze), file.maze
                 file.check_maze(maze, maze_path)
-            except Exception:  # noqa: BLE001 - the named maze is only for the pose columns
+            except (PlannerError, OSError):   # the named maze only fills the pose columns
                 maze, maze_path = None, None
         timing_name = file.timing or args.timing
     else:
@@ -88,7 +89,8 @@ def load_program(args: argparse.Namespace) -> Loaded:
 
         maze_path = args.program
         maze = load_maze(maze_path)
-        outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile or "pivot")
+        with about_maze(maze_path):
+            outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile or "pivot")
         file = program_file_from_plan(outcome, maze, maze_path)
         timing_name = outcome.timing or args.timing
         if args.maze:
@@ -102,7 +104,7 @@ def load_program(args: argparse.Namespace) -> Loaded:
 
             file = replace(file, predicted_s=time_program(file.program.commands, timing).time_s,
                            timing=timing_name)
-        except Exception:  # noqa: BLE001 - a program the model cannot time: no prediction
+        except PlannerError:   # a program this model cannot time: no prediction
             pass
     return Loaded(file.program, file, maze, maze_path, timing)
 
@@ -188,11 +190,3 @@ def fail_line(args: argparse.Namespace, result: dict[str, Any], error: BaseExcep
         print_json({**result, "error": str(error), "file": getattr(error, "path", None)})
     print(f"micromouse: {error}", file=sys.stderr)
 
-
-def add_common(parser: argparse.ArgumentParser) -> None:
-    add_board_arguments(parser)
-
-
-__all__ = ["add_program_arguments", "add_board_arguments", "load_program", "open_board",
-           "make_recorder", "ProgressBar", "summary", "report", "fail_line", "add_json_argument",
-           "add_port_arguments", "add_profile_argument", "add_timing_argument"]

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from firmware_bridge.errors import BadLinkURL, PortBusy
     from firmware_bridge.links.serve import EmulatorServer, PtyEndpoint, TcpEndpoint
     from micromouse.exit_codes import EXIT_OK
-    from planner.formats import load_maze
+    from micromouse.inputs import load_maze
 
     if not 0 <= args.faults < 1:
         raise BadLinkURL("--faults must be in 0..1")
