@@ -178,6 +178,7 @@ class HostLink:
         self._stop_id = 0
         self._stop_wire = 0
         self._stop_pending = False
+        self._connect_asked = False            # connect() was called: new work may reconnect
         self._stop_sent_at = -1e18
         self._stop_id_known = False            # the MCU's last_stop_id was known when it was chosen
         self._mcu_stop_id: int | None = None   # last_stop_id of the latest status
@@ -213,8 +214,18 @@ class HostLink:
 
     def connect(self) -> None:
         """Start the handshake at the next poll."""
+        self._connect_asked = True
         if self.state is HostState.IDLE:
             self._begin_handshake(resume=False)
+
+    def _wake(self) -> None:
+        """New work while idle after a stop: connect again (resuming), if the user asked to
+        connect at all. A stop that ended an unfinished handshake leaves the host idle and
+        never connected; without this its next work would wait forever. Resume only a
+        session the host had: one that never connected starts afresh."""
+        if self.state is HostState.IDLE and self.session == 0 and (
+                self.identify is not None or self._connect_asked):
+            self._begin_handshake(resume=self.identify is not None)
 
     def stream(self, commands: Iterable[Motion | bytes]) -> range:
         """Queue motion commands, one stream index each; returns their indices.
@@ -232,13 +243,13 @@ class HostLink:
                 self._outbox[-1] = _StreamTo(self.queued_index)
             else:
                 self._outbox.append(_StreamTo(self.queued_index))
-        if self.state is HostState.IDLE and self.session == 0 and self.identify is not None:
-            self._begin_handshake(resume=True)
+        self._wake()
         return range(first, self.queued_index)
 
     def upload(self, program: bytes) -> None:
         """Queue a program upload (begin, chunks, commit); ProgramStored reports success."""
         self._outbox.append(_Upload(bytes(program)))
+        self._wake()
 
     def run(self, program_crc: int, *, unattended: bool = False) -> int:
         """Queue a run of the stored program; returns the request id that RunStarted,
@@ -246,6 +257,7 @@ class HostLink:
         silent for host_timeout (as in stream mode) unless ``unattended``."""
         self._run_requests += 1
         self._outbox.append(_Run(self._run_requests, program_crc, RUN_UNATTENDED if unattended else 0))
+        self._wake()
         return self._run_requests
 
     def stop(self) -> int:

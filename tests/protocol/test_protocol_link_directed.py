@@ -510,3 +510,27 @@ def test_stream_refuses_an_item_holding_two_commands():
             host.stream([Motion("F", 1), bad])
     assert host.queued_index == 0 and host.pending == 0          # nothing half-queued
     assert host.stream([b"\x05", Motion("L"), bytes([0xF0, 70, 0, 0])]) == range(0, 3)
+
+
+@pytest.mark.parametrize("request_kind", ["stream", "run", "upload"])
+def test_work_queued_after_a_stop_that_ended_an_unfinished_handshake_still_connects(request_kind):
+    # Found by the stateful test: the host connects, its hellos are lost, a stop is confirmed
+    # by the MCU's status (stops need no session), and the stop's end left the host idle. New
+    # work then waited forever: the host only re-handshook if it had been connected once.
+    wire = Wire(HostLink(CFG), McuLink(CFG, SLOW))
+    wire.host.connect()
+    wire.tick()
+    wire.up.clear()                        # the first hello is lost
+    wire.host.stop()
+    wire.settle(limit=2, until=lambda: not wire.host.stop_pending)
+    assert any(isinstance(e, Stopped) for e in wire.events)
+    assert wire.host.identify is None      # never connected
+    if request_kind == "stream":
+        wire.host.stream(commands(3))
+        assert_exactly_once(wire, 3)
+    elif request_kind == "run":
+        wire.host.run(0)
+        wire.settle(limit=5, until=lambda: wire.host.state == "connected")
+    else:
+        wire.host.upload(bytes(raw(3)[0]))
+        wire.settle(limit=5, until=lambda: any(isinstance(e, ProgramStored) for e in wire.events))
