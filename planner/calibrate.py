@@ -728,6 +728,15 @@ def _select(design: _Design, names: Sequence[str], internal: dict[str, float]
 
 
 def _fit(design: _Design, names: Sequence[str], internal: dict[str, float]) -> _Fit:
+    """The robust fit, with BLAS on one thread: its small SVDs only slow down when threaded."""
+    import scipy.optimize  # noqa: F401 - loaded first: the limit applies to loaded BLAS only
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _fit_unthreaded(design, names, internal)
+
+
+def _fit_unthreaded(design: _Design, names: Sequence[str], internal: dict[str, float]) -> _Fit:
     import numpy as np
     from scipy.optimize import least_squares
 
@@ -744,14 +753,24 @@ def _fit(design: _Design, names: Sequence[str], internal: dict[str, float]) -> _
         return _Fit((), np.array([]), np.zeros((len(r), 0)), r, np.array([], dtype=bool))
     # a first plain least-squares pass finds the basin; the robust pass then down-weights outliers
     first = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac", method="trf",
-                          ftol=1e-12, xtol=1e-12, gtol=1e-12)
+                          ftol=1e-12, xtol=1e-10, gtol=1e-12, max_nfev=200)
     scale = max(1.4826 * float(np.median(np.abs(first.fun - np.median(first.fun)))), 1e-4)
     result = least_squares(residual, first.x, bounds=(lo, hi), x_scale="jac", method="trf",
-                           loss="soft_l1", f_scale=2.0 * scale, ftol=1e-12, xtol=1e-12, gtol=1e-12)
+                           loss="soft_l1", f_scale=2.0 * scale, ftol=1e-12, xtol=1e-10, gtol=1e-12, max_nfev=200)
     x = result.x
     active = (np.isclose(x, lo, atol=1e-9) & (np.array([_transform(n) for n in names]) != "inv")) | \
         np.isclose(x, hi, atol=1e-9)
     return _Fit(tuple(names), x, _jacobian(design, names, x, fixed), residual(x), active)
+
+
+def _flat_at_solution(fit: _Fit) -> list[str]:
+    import numpy as np
+
+    if not fit.names:
+        return []
+    norms = np.linalg.norm(fit.jac, axis=0)
+    scale = float(norms.max()) or 1.0
+    return [name for name, norm in zip(fit.names, norms) if norm <= 1e-7 * scale]
 
 
 def _estimates(fit: _Fit, names_all: Sequence[str], reasons: dict[str, str], internal: dict[str, float],
@@ -840,6 +859,13 @@ def calibrate(runs: Sequence[Run], model: TimingModel, *, effects: bool = True,
             internal[name] = 0.0
     chosen, reasons = _select(design, names_all, internal)
     fit = _fit(design, chosen, internal)
+    flat = _flat_at_solution(fit)
+    if flat:  # the data stops depending on these at the solution (a speed under a cap, ...)
+        for name in flat:
+            reasons[name] = ("not excited: at the fitted values no record depends on it "
+                             "(another limit governs these records)")
+        chosen = [n for n in chosen if n not in flat]
+        fit = _fit(design, chosen, internal)
     dof = design.observations - len(chosen)
     estimates, public = _estimates(fit, names_all, reasons, internal, model, base_effects, dof)
     fitted, fitted_effects = with_values(model, public)
