@@ -65,6 +65,10 @@ ROUTE_SOURCE = "route"
 
 EFFECT_NAMES = ("turn_entry_gain", "pivot_entry_s_per_mps", "sag_per_minute")
 
+POORLY_DETERMINED = 0.02
+"""A fitted parameter whose one-sigma uncertainty exceeds this fraction of its value is
+reported as poorly determined."""
+
 CONTRADICTION_PCT = 1.5
 """A residual group whose mean is beyond this many percent (and 4 standard errors) is
 reported as contradicting the model form."""
@@ -819,13 +823,17 @@ def _group_residuals(design: _Design, rel: "np.ndarray") -> list[KindResidual]:
 
     out = []
     labels = np.array(design.labels)
+    # the noise of one record: robust spread of all residuals (a few groups off the form do
+    # not inflate it), a floor under each group's own spread, which is unreliable when small
+    noise = 1.4826 * float(np.median(np.abs(rel - np.median(rel)))) * 100.0
     for label in sorted(set(design.labels)):
         r = rel[labels == label] * 100.0
         n = len(r)
         mean = float(r.mean())
         rms = float(np.sqrt(np.mean(r * r)))
-        se = float(r.std(ddof=1) / math.sqrt(n)) if n > 1 else math.inf
-        contradicts = n >= 3 and abs(mean) > max(4.0 * se, CONTRADICTION_PCT)
+        own = float(r.std(ddof=1)) if n > 1 else math.inf
+        se = max(own, noise) / math.sqrt(n)
+        contradicts = n >= 5 and abs(mean) > max(4.0 * se, CONTRADICTION_PCT)
         out.append(KindResidual(label, n, mean, rms, se, contradicts))
     return out
 
@@ -885,7 +893,7 @@ def calibrate(runs: Sequence[Run], model: TimingModel, *, effects: bool = True,
         if skipped:
             messages.append(f"hold-out: {skipped} run(s) not held out in turn: without them the rest "
                             "does not determine the same parameters")
-    if not checks:
+    if not checks and not (leave_one_out and len(runs) > 1 and not holdout):
         messages.append("hold-out: none (give whole routes kept out of the fit to check predictions)")
     points = tuple((label, float(p), float(m)) for label, p, m in zip(design.labels, predicted, design.measured))
     return Calibration(fitted, fitted_effects, tuple(estimates), tuple(groups), r2,
@@ -941,8 +949,9 @@ def _messages(estimates: Sequence[Estimate], groups: Sequence[KindResidual], des
             messages.append(f"too little data for {e.name}: {e.note}")
         elif e.status == "at bound":
             messages.append(f"data contradicts the model form: {e.name} {e.note}")
-        elif e.relative_sigma is not None and e.relative_sigma > 0.1:
-            messages.append(f"too little data for {e.name}: uncertainty {100 * e.relative_sigma:.0f}% of its value")
+        elif e.relative_sigma is not None and e.relative_sigma > POORLY_DETERMINED:
+            messages.append(f"too little data for {e.name}: poorly determined, uncertainty "
+                            f"{100 * e.relative_sigma:.1f}% of its value")
     for g in groups:
         if g.contradicts:
             messages.append(f"data contradicts the model form: {g.kind} measure {-g.mean_pct:+.1f}% against "

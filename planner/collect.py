@@ -112,6 +112,10 @@ def trials(model: TimingModel, *, max_cells: int = 15, max_segments: int = 12,
                             Command(Op.FORWARD, 1)))
             out.append((Command(Op.FORWARD, 1), _turn(kind, side), Command(Op.DIAGONAL, 2), Command(Op.STOP),
                         _turn("FV90", other), Command(Op.DIAGONAL, 2), _turn(kind, side), Command(Op.FORWARD, 1)))
+            for n in (1, 2, 4):   # braking out of a V90 times its speed
+                out.append((Command(Op.FORWARD, 1), _turn(kind, side), Command(Op.DIAGONAL, n),
+                            _turn("FV90", other), Command(Op.STOP), Command(Op.DIAGONAL, n), _turn(kind, side),
+                            Command(Op.FORWARD, 1)))
     return out
 
 

@@ -1,0 +1,186 @@
+"""``micromouse loop``: the closed loop on the bundled maze, no hardware needed.
+
+Plan the shortest (bfs) and the fastest route with a nominal timing model, stream both to the
+emulator (whose hidden true motion model differs: --truth), log their telemetry, drive the
+calibration run plan in an open area, fit the timing model to it, re-plan with the fitted
+model and stream again. Prints predicted against measured route times before and after
+calibration (the first routes are the fit's hold-out: not used in it), the fitted parameters
+against the emulator's truth, and writes pictures: the calibration fit, the route times and
+the routes on the maze. Everything lands under --out (default out/loop/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
+
+BUNDLED_MAZE = Path(__file__).resolve().parents[2] / "mazes" / "headline.txt"
+OPEN_AREA = Path(__file__).resolve().parents[2] / "mazes" / "open16.txt"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("loop", help="plan, run on the emulator, calibrate, re-plan, run again",
+                            description=plain(__doc__))
+    parser.add_argument("--maze", default=str(BUNDLED_MAZE), metavar="FILE",
+                        help="maze the routes are run in (default: the bundled headline maze)")
+    add_timing_argument(parser, default="stuart", purpose="the nominal model planned with first")
+    add_profile_argument(parser, default="pivot", purpose="every route is run with it")
+    parser.add_argument("--truth", metavar="FILE", default="default",
+                        help="the emulator's hidden true motion model: default, or a truth TOML "
+                             "(firmware_bridge/truth/*.toml) (default: default)")
+    parser.add_argument("--area", metavar="FILE", default=str(OPEN_AREA),
+                        help="open area for the calibration run (default: mazes/open16.txt)")
+    parser.add_argument("--repeats", type=int, default=1, metavar="N",
+                        help="rounds of the calibration run plan (default: 1)")
+    parser.add_argument("--seed", type=int, default=1, metavar="N",
+                        help="seeds the emulator's noise and the trial order (default: 1)")
+    parser.add_argument("--out", metavar="DIR", default="out/loop",
+                        help="folder for telemetry, the fitted model and pictures (default: out/loop)")
+    parser.add_argument("--rl", action="store_true",
+                        help="also fine-tune the RL policy on the fitted model (not available yet)")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def _shown(path: str | Path) -> str:
+    import os
+
+    relative = os.path.relpath(path)
+    return str(path) if relative.startswith("..") else relative
+
+
+def truth_parameters(truth: Any) -> dict[str, float]:
+    """The emulator truth in calibration's parameter names (the two overheads add up)."""
+    from planner.calibrate import ContextEffects, base_value, parameter_names
+
+    fx = truth.effects
+    effects = ContextEffects(fx.turn_entry_gain, fx.pivot_entry_s_per_mps, fx.sag_per_minute)
+    values = {name: base_value(truth.model, effects, name) for name in parameter_names(truth.model)}
+    values["overhead_s"] = truth.model.overhead_s + fx.command_overhead_s
+    return values
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from firmware_bridge.collect import collect, emulator_link, stream_logged
+    from firmware_bridge.emulator import load_truth
+    from micromouse.calibration_plot import write_calibration_png, write_loop_png
+    from micromouse.commands.calibrate import report_lines
+    from micromouse.inputs import about_maze, read_maze
+    from micromouse.output import output_path, print_json, progress
+    from micromouse.render import write_png
+    from planner.calibrate import CalibrationError, calibrate, calibrated_description, effects_comment, read_runs
+    from planner.commands import format_program
+    from planner.formats import load_maze
+    from planner.plan import plan
+    from planner.timing import dumps_timing, load_timing
+
+    if args.rl:
+        raise CalibrationError("--rl: fine-tuning the RL policy on the fitted model is not available "
+                               "yet (the rl branch has no fine-tuning entry point); run without --rl")
+    out = Path(args.out)
+    output_path(out / "loop.png", suffixes=(".png",))
+    maze = read_maze(args.maze).maze
+    area = load_maze(args.area)
+    nominal = load_timing(args.timing)
+    truth = load_truth(args.truth)
+    telemetry = out / "timing_data"
+    robot = "emulator"
+    rows: list[dict[str, Any]] = []
+    seed = args.seed
+
+    def fresh(run_id: str) -> str:
+        """A run id whose log this loop owns: an earlier loop's file of that name is replaced."""
+        from planner.telemetry import telemetry_path
+
+        telemetry_path(telemetry, robot, run_id).unlink(missing_ok=True)
+        return run_id
+
+    def run_routes(stage: str, model: Any, timing_name: str) -> list[Any]:
+        nonlocal seed
+        logged = []
+        with about_maze(args.maze):
+            outcomes = [plan(maze, planner, timing=timing_name, profile=args.profile)
+                        for planner in ("bfs", "fastest")]
+        for outcome in outcomes:
+            seed += 1
+            link = emulator_link(maze, truth, seed=seed, label=_shown(args.maze))
+            run_id = fresh(f"{stage}-{outcome.planner}-seed{seed}")
+            run = stream_logged(link, outcome.program, maze=maze, timing=model, root=telemetry, robot=robot,
+                                run_id=run_id, timing_name=timing_name,
+                                profile=args.profile)
+            measured = run.stats.measured_s
+            rows.append({"stage": stage, "planner": outcome.planner, "program": format_program(outcome.program),
+                         "moves": outcome.moves, "turns": outcome.turns, "predicted_s": outcome.time_s,
+                         "measured_s": measured, "error_pct": 100.0 * (outcome.time_s / measured - 1.0),
+                         "telemetry": _shown(run.path)})
+            logged.append((outcome, run))
+        return logged
+
+    steps = progress(range(4), label="loop")
+    next(steps, None)
+    before = run_routes("nominal", nominal, args.timing)
+    next(steps, None)
+    seed += 1
+    collection = collect(emulator_link(area, truth, seed=seed, label=_shown(args.area)), area, nominal,
+                         root=telemetry, robot=robot, run_id=fresh(f"collect-seed{seed}"), seed=args.seed,
+                         repeats=args.repeats)
+    next(steps, None)
+    runs = read_runs([collection.path])
+    holdout = read_runs([run.path for _, run in before])
+    calibration = calibrate(runs, nominal, holdout=holdout)
+    fitted = replace(calibration.model, name="emulator-calibrated",
+                     description=calibrated_description(calibration, [_shown(collection.path)]))
+    timing_path = out / "timing.toml"
+    timing_path.write_text(effects_comment(calibration.effects) + dumps_timing(fitted), encoding="utf-8")
+    after = run_routes("calibrated", fitted, str(timing_path))
+    for _ in steps:
+        pass
+    write_calibration_png(calibration, out / "calibration.png",
+                          title=f"calibration from {args.timing} against truth {Path(truth.path).stem}")
+    write_loop_png(rows, out / "loop.png", title=f"{Path(args.maze).name}: route times before and after calibration")
+    write_png(maze, out / "routes.png", [(f"{r['stage']} {r['planner']}: {r['predicted_s']:.2f} s predicted, "
+                                          f"{r['measured_s']:.2f} s measured", o.route)
+                                         for r, (o, _) in zip(rows, before + after)],
+              title=f"{Path(args.maze).name}: nominal ({args.timing}) and calibrated routes")
+    truth_values = truth_parameters(truth)
+    comparison = []
+    for e in calibration.parameters:
+        true = truth_values.get(e.name)
+        error = None
+        if true is not None and e.status == "fitted" and true and math.isfinite(e.value) and math.isfinite(true):
+            error = 100.0 * (e.value / true - 1.0)
+        comparison.append({"name": e.name, "value": e.value, "sigma": e.sigma, "truth": true,
+                           "error_pct": error, "status": e.status})
+    pictures = [_shown(out / name) for name in ("calibration.png", "loop.png", "routes.png")]
+    if args.json:
+        print_json({"maze": args.maze, "timing": args.timing, "profile": args.profile, "truth": truth.path,
+                    "routes": rows, "parameters": comparison, "holdout": [c.as_json() for c in calibration.holdout],
+                    "r_squared": calibration.r_squared, "rms_pct": calibration.rms_pct,
+                    "messages": list(calibration.messages), "calibrated": _shown(timing_path),
+                    "collected": _shown(collection.path), "png": pictures})
+        return 0
+    print(f"{_shown(args.maze)}: nominal model {args.timing}, emulator truth {_shown(truth.path)}, "
+          f"profile {args.profile}")
+    print(f"  {'stage':11s} {'planner':8s} {'predicted':>10s} {'measured':>10s} {'error':>8s}   program")
+    for r in rows:
+        print(f"  {r['stage']:11s} {r['planner']:8s} {r['predicted_s']:9.3f}s {r['measured_s']:9.3f}s "
+              f"{r['error_pct']:+7.2f}%   {r['program']}")
+    print(f"calibration run: {len(collection.program)} commands, {collection.stats.measured_s:.0f} s "
+          f"of driving ({_shown(collection.path)})")
+    print(f"  {'parameter':32s} {'fitted':>10s} {'sigma':>9s} {'truth':>10s} {'error':>8s}")
+    for c in comparison:
+        sigma = "-" if c["sigma"] is None else f"{c['sigma']:.3g}"
+        error = f"{c['error_pct']:+.2f}%" if c["error_pct"] is not None else c["status"]
+        true = "-" if c["truth"] is None else f"{c['truth']:.5g}"
+        print(f"  {c['name']:32s} {c['value']:10.5g} {sigma:>9s} {true:>10s} {error:>8s}")
+    for line in report_lines(calibration, seed_terms=False):
+        if "hold-out" in line or "note:" in line or line.startswith("  R²"):
+            print(line)
+    print(f"wrote {_shown(timing_path)}, " + ", ".join(pictures))
+    return 0
