@@ -14,7 +14,8 @@ column              type    meaning
 schema              int     this schema's version (1); every row carries it
 run_id              str     the run (file stem): ``<UTC yyyymmddThhmmssZ>-<4 hex>`` by default
 robot               str     the robot (the folder name)
-source              str     ``stream`` (sent live) or ``program`` (run from the board's store)
+source              str     ``stream`` (sent live), ``program`` (run from the board's store) or
+                            ``route`` (a whole-route summary: timing_data/README.md)
 index               int     command index: stream index or position in the stored program
 opcode              str     the command's first opcode byte, ``0x`` + 2 hex digits
 command             str     the command in program text (``F7``, ``R``, ``F3@0.5``)

@@ -273,3 +273,24 @@ def test_route_records_parse_and_time_like_the_planner() -> None:
     programs = {r.run_id: " ".join(s.command.text for s in r.steps) for r in runs}
     assert programs["seed-fastest-21moves"] == "F9 R F8 R F2 R F2"
     assert len(parse_program(programs["seed-shortest-13moves"])) == 23
+
+
+# --------------------------------------------------------------------------- the closed loop
+
+def test_the_loop_closes_route_time_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    from test_json_vocabulary import documented_names, keys
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["loop", "--json", "--out", "loop"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert set(keys(result)) <= documented_names(), set(keys(result)) - documented_names()
+    routes = {(r["stage"], r["planner"]): r for r in result["routes"]}
+    assert len(routes) == 4
+    nominal = max(abs(routes["nominal", p]["error_pct"]) for p in ("bfs", "fastest"))
+    calibrated = max(abs(routes["calibrated", p]["error_pct"]) for p in ("bfs", "fastest"))
+    assert nominal > 5.0 and calibrated < 2.0, (nominal, calibrated)
+    assert all(abs(c["error_pct"]) < 2.0 for c in result["holdout"])
+    for picture in result["pictures"]:
+        assert (tmp_path / picture).stat().st_size > 1000
+    assert load_timing(str(tmp_path / result["output"])).orthogonal.top_speed == pytest.approx(0.26, rel=0.03)

@@ -49,6 +49,7 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
     """Every reporting command, in the variants that print different objects."""
     return [
         ["plan", HEADLINE, "--json"],
+        ["calibrate", str(ROOT / "timing_data" / "stuart"), "--model", "stuart", "--json"],
         ["plan", HEADLINE, "--planner", "fastest", "--timing", "classic", "--json"],
         ["plan", files["missing"], "--json"],
         ["demo", "--json", "--png", files["png"]],

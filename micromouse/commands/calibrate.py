@@ -187,8 +187,8 @@ def run(args: argparse.Namespace) -> int:
 
         write_calibration_png(calibration, args.png, title=f"calibration of {fitted.name} from {args.model}")
     if args.json:
-        result = {"model": args.model, "files": files, "collected": collected,
-                  "timing": args.output, "png": args.png}
+        result = {"timing": args.model, "telemetry": files, "collected": collected,
+                  "output": args.output, "png": args.png}
         result.update(calibration.as_json())
         print_json(result)
         return 0

@@ -162,8 +162,8 @@ def run(args: argparse.Namespace) -> int:
         print_json({"maze": args.maze, "timing": args.timing, "profile": args.profile, "truth": truth.path,
                     "routes": rows, "parameters": comparison, "holdout": [c.as_json() for c in calibration.holdout],
                     "r_squared": calibration.r_squared, "rms_pct": calibration.rms_pct,
-                    "messages": list(calibration.messages), "calibrated": _shown(timing_path),
-                    "collected": _shown(collection.path), "png": pictures})
+                    "messages": list(calibration.messages), "output": _shown(timing_path),
+                    "collected": _shown(collection.path), "png": pictures[1], "pictures": pictures})
         return 0
     print(f"{_shown(args.maze)}: nominal model {args.timing}, emulator truth {_shown(truth.path)}, "
           f"profile {args.profile}")
