@@ -24,9 +24,9 @@ def write_calibration_png(calibration: Any, path: str | os.PathLike[str], *, tit
         xs, ys = zip(*pairs)
         ax.scatter(xs, ys, s=10, alpha=0.7, color=cmap(i % 20), label=f"{kind} ({len(pairs)})")
     if calibration.holdout:
-        xs = [c.measured_s for c in calibration.holdout]
-        ys = [c.predicted_s for c in calibration.holdout]
-        ax.scatter(xs, ys, s=80, marker="*", color="black", label=f"hold-out routes ({len(xs)})", zorder=5)
+        held_x = [c.measured_s for c in calibration.holdout]
+        held_y = [c.predicted_s for c in calibration.holdout]
+        ax.scatter(held_x, held_y, s=80, marker="*", color="black", label=f"hold-out routes ({len(held_x)})", zorder=5)
     values = [v for _, p, m in calibration.points for v in (p, m)]
     values += [c.measured_s for c in calibration.holdout] + [c.predicted_s for c in calibration.holdout]
     if values:

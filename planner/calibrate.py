@@ -455,7 +455,14 @@ class _Design:
         kinds = [kind for kind, _ in model.turns]
         self.kinds = kinds
         index = {kind: i for i, kind in enumerate(kinds)}
-        code, count, cruise, entry, exit_, diag, driving, group = [], [], [], [], [], [], [], []
+        code: list[int] = []
+        count: list[int] = []
+        cruise: list[float] = []
+        entry: list[int] = []
+        exit_: list[int] = []
+        diag: list[bool] = []
+        driving: list[float] = []
+        group: list[int] = []
         labels: list[str] = []
         measured: list[float] = []
         self.run_of_obs: list[int] = []
@@ -629,7 +636,7 @@ class _Fit:
     active: Any
 
 
-def _values(names: Sequence[str], x: Sequence[float], fixed: dict[str, float]) -> dict[str, float]:
+def _values(names: Sequence[str], x: Any, fixed: dict[str, float]) -> dict[str, float]:
     values = dict(fixed)
     for name, xi in zip(names, x):
         kind = _transform(name)
@@ -670,11 +677,11 @@ def _internal(model: TimingModel, effects: ContextEffects, names: Sequence[str])
     return values
 
 
-def _jacobian(design: _Design, names: Sequence[str], x: Sequence[float], fixed: dict[str, float]) -> "np.ndarray":
+def _jacobian(design: _Design, names: Sequence[str], x0: Sequence[float], fixed: dict[str, float]) -> "np.ndarray":
     """d(relative residual)/dx by central differences (the design is cheap to evaluate)."""
     import numpy as np
 
-    x = np.asarray(x, dtype=float)
+    x = np.asarray(x0, dtype=float)
     columns = []
     for j in range(len(x)):
         h = 1e-6 * max(1.0, abs(x[j]))

@@ -115,9 +115,10 @@ def run(args: argparse.Namespace) -> int:
                                 run_id=run_id, timing_name=timing_name,
                                 profile=args.profile)
             measured = run.stats.measured_s
+            predicted = float(outcome.time_s or 0.0)
             rows.append({"stage": stage, "planner": outcome.planner, "program": format_program(outcome.program),
-                         "moves": outcome.moves, "turns": outcome.turns, "predicted_s": outcome.time_s,
-                         "measured_s": measured, "error_pct": 100.0 * (outcome.time_s / measured - 1.0),
+                         "moves": outcome.moves, "turns": outcome.turns, "predicted_s": predicted,
+                         "measured_s": measured, "error_pct": 100.0 * (predicted / measured - 1.0),
                          "telemetry": _shown(run.path)})
             logged.append((outcome, run))
         return logged
@@ -149,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
                                          for r, (o, _) in zip(rows, before + after)],
               title=f"{Path(args.maze).name}: nominal ({args.timing}) and calibrated routes")
     truth_values = truth_parameters(truth)
-    comparison = []
+    comparison: list[dict[str, Any]] = []
     for e in calibration.parameters:
         true = truth_values.get(e.name)
         error = None
@@ -175,10 +176,10 @@ def run(args: argparse.Namespace) -> int:
           f"of driving ({_shown(collection.path)})")
     print(f"  {'parameter':32s} {'fitted':>10s} {'sigma':>9s} {'truth':>10s} {'error':>8s}")
     for c in comparison:
-        sigma = "-" if c["sigma"] is None else f"{c['sigma']:.3g}"
-        error = f"{c['error_pct']:+.2f}%" if c["error_pct"] is not None else c["status"]
-        true = "-" if c["truth"] is None else f"{c['truth']:.5g}"
-        print(f"  {c['name']:32s} {c['value']:10.5g} {sigma:>9s} {true:>10s} {error:>8s}")
+        sigma_text = "-" if c["sigma"] is None else f"{c['sigma']:.3g}"
+        error_text = f"{c['error_pct']:+.2f}%" if c["error_pct"] is not None else str(c["status"])
+        true_text = "-" if c["truth"] is None else f"{c['truth']:.5g}"
+        print(f"  {c['name']:32s} {c['value']:10.5g} {sigma_text:>9s} {true_text:>10s} {error_text:>8s}")
     for line in report_lines(calibration, seed_terms=False):
         if "hold-out" in line or "note:" in line or line.startswith("  R²"):
             print(line)
