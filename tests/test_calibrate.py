@@ -141,8 +141,8 @@ def test_the_collection_run_covers_every_primitive() -> None:
 
 def test_an_effect_the_form_lacks_is_reported_by_command_kind(tmp_path: Path) -> None:
     truth = SlippingTruth(default_low_noise().model, default_low_noise().effects, "slipping")
-    fit_files, _ = logged_data(truth, tmp_path, seed=5)
-    calibration = calibrate(read_runs(fit_files), NOMINAL, leave_one_out=False)
+    run = collect(emulator_link(AREA, truth, seed=5), AREA, NOMINAL, root=tmp_path, robot="emulator", seed=5)
+    calibration = calibrate(read_runs([run.path]), NOMINAL, leave_one_out=False)
     flagged = {r.kind for r in calibration.contradictions}
     assert any(kind.startswith("F 8+") for kind in flagged), calibration.residuals
     assert not any(kind.startswith(("L/R", "U ", "FS90", "F90", "F180")) for kind in flagged), flagged
