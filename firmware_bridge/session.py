@@ -38,6 +38,7 @@ from protocol.events import (Connected, Executed, LinkLost, LinkRestored, McuErr
 from protocol.frames import FrameDecoder, crc32
 from protocol.host import HostLink, HostState
 
+UPLOAD_MESSAGES = (M.UploadBegin.ID, M.UploadChunk.ID, M.UploadCommit.ID)
 UPLOAD_ERRORS = ("upload_too_large", "upload_crc_mismatch", "upload_bad_offset", "upload_incomplete",
                  "upload_not_begun", "busy")
 
@@ -224,7 +225,12 @@ class Session:
                 if event.code == CRASH_CODE:
                     self.watch.crash = event
                     self.host.stop()          # make sure nothing else runs; keep the link
-                elif event.name in UPLOAD_ERRORS and self.host._uploading is None:
+                elif event.ref_msg == M.Run.ID:
+                    # HostLink reports RunFailed only after the run's ack, which the MCU sends
+                    # after its error: the refusal itself is the answer
+                    if self.watch.run_request is not None and self.watch.run_done is None:
+                        self.watch.run_done = f"failed: {event.name}"
+                elif event.name in UPLOAD_ERRORS and event.ref_msg in UPLOAD_MESSAGES:
                     self.watch.upload_error = event.name
             elif isinstance(event, ProgramStored):
                 self.watch.stored = event
@@ -256,7 +262,10 @@ class Session:
         crash = self.watch.crash
         crashed = crash is not None and crash.detail == telemetry.index
         if self.recorder is not None:
-            self.recorder.record(telemetry, crashed=crashed)
+            emulator = getattr(self.link, "emulator", None)   # in-process: its sensors' walls
+            walls = emulator.sensed.get(("stream" if telemetry.source == 0 else "program", telemetry.index), "") \
+                if emulator is not None else ""
+            self.recorder.record(telemetry, crashed=crashed, walls=walls)
             self.stats.telemetry_rows = self.recorder.rows
         if self.on_telemetry is not None:
             self.on_telemetry(telemetry)
@@ -287,6 +296,7 @@ class Session:
         self.stats.commands_sent += len(indices)
         try:
             self._pump_until(lambda: self.host.executed >= indices.stop)
+            self._await_telemetry(0, indices)
         except KeyboardInterrupt:
             self.stop()
             raise
@@ -295,11 +305,24 @@ class Session:
             raise self._crashed(program, first - base)
         return self.stats
 
+    def _await_telemetry(self, source: int, indices: range, grace: float = 1.0) -> None:
+        """Executed is reported as a command starts, and acks overtake telemetry in the MCU's
+        transmit queue: give the last records up to ``grace`` seconds to arrive (telemetry is
+        best effort; only when some arrived at all)."""
+        if not any(s == source and i in indices for s, i, _ in self._seen):
+            return
+        deadline = self.link.time() + grace
+        while self.link.time() < deadline and self.watch.crash is None:
+            have = {i for s, i, _ in self._seen if s == source}
+            if all(i in have for i in indices):
+                return
+            self.step()
+
     def flash(self, program: Program, *, timeout: float = 60.0) -> SessionStats:
         """Upload, verify and commit ``program`` (the old one stays valid until the commit)."""
         data = program.to_bytes()
         identify = self.connect() if self.host.state is not HostState.CONNECTED else self.host.identify
-        capacity = identify.program_capacity  # type: ignore[attr-defined]
+        capacity: int = getattr(identify, "program_capacity")
         if len(data) > capacity:
             raise ProgramTooLarge(f"program is {len(data)} bytes; {self.link.channel} stores at most {capacity}")
         self._progress_total = len(data)
@@ -364,6 +387,7 @@ class Session:
     def stop(self, timeout: float = 2.0) -> Stopped | None:
         """Stop the mouse now (overtakes everything queued) and wait for the board to confirm."""
         self.watch.stopped = None
+        self.on_progress = None             # a progress bar must not interrupt the stop
         self.host.stop()
         self._finish_stop(timeout)
         return self.watch.stopped
