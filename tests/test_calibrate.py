@@ -294,3 +294,12 @@ def test_the_loop_closes_route_time_errors(tmp_path: Path, capsys: pytest.Captur
     for picture in result["pictures"]:
         assert (tmp_path / picture).stat().st_size > 1000
     assert load_timing(str(tmp_path / result["output"])).orthogonal.top_speed == pytest.approx(0.26, rel=0.03)
+
+
+def test_collect_refuses_an_area_without_room_and_a_port_without_collect(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    port = f"emu://?maze={HEADLINE}"
+    assert main(["calibrate", "--port", port, "--collect", "--json"]) == 2
+    assert "no room for" in json.loads(capsys.readouterr().out)["error"]
+    assert main(["calibrate", str(STUART), "--port", port, "--json"]) == 2
+    assert "--port is for --collect" in json.loads(capsys.readouterr().out)["error"]
