@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.calibration_plot import write_calibration_png, write_loop_png
     from micromouse.commands.calibrate import report_lines
     from micromouse.inputs import about_maze, read_maze
-    from micromouse.output import output_path, print_json, progress
+    from micromouse.output import output_path, print_json, progress, write_failed
     from micromouse.render import write_png
     from planner.calibrate import CalibrationError, calibrate, calibrated_description, effects_comment, read_runs
     from planner.commands import format_program
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.rl:
         raise CalibrationError("--rl: fine-tuning the RL policy on the fitted model is not available "
-                               "yet (the rl branch has no fine-tuning entry point); run without --rl")
+                               "in this version; run without --rl")
     out = Path(args.out)
     output_path(out / "loop.png", suffixes=(".png",))
     maze = read_maze(args.maze).maze
@@ -138,7 +138,10 @@ def run(args: argparse.Namespace) -> int:
     fitted = replace(calibration.model, name="emulator-calibrated",
                      description=calibrated_description(calibration, [_shown(collection.path)]))
     timing_path = out / "timing.toml"
-    timing_path.write_text(effects_comment(calibration.effects) + dumps_timing(fitted), encoding="utf-8")
+    try:
+        timing_path.write_text(effects_comment(calibration.effects) + dumps_timing(fitted), encoding="utf-8")
+    except OSError as error:
+        raise write_failed(timing_path, error) from None
     after = run_routes("calibrated", fitted, str(timing_path))
     for _ in steps:
         pass
