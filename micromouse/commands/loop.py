@@ -156,11 +156,11 @@ def run(args: argparse.Namespace) -> int:
     comparison: list[dict[str, Any]] = []
     for e in calibration.parameters:
         true = truth_values.get(e.name)
-        error = None
+        error_pct = None
         if true is not None and e.status == "fitted" and true and math.isfinite(e.value) and math.isfinite(true):
-            error = 100.0 * (e.value / true - 1.0)
+            error_pct = 100.0 * (e.value / true - 1.0)
         comparison.append({"name": e.name, "value": e.value, "sigma": e.sigma, "truth": true,
-                           "error_pct": error, "status": e.status})
+                           "error_pct": error_pct, "status": e.status})
     pictures = [_shown(out / name) for name in ("calibration.png", "loop.png", "routes.png")]
     if args.json:
         print_json({"maze": args.maze, "timing": args.timing, "profile": args.profile, "truth": truth.path,
