@@ -1,23 +1,8 @@
-"""The exact fastest-time planner, and the timing of any program.
+"""The exact fastest-time planner.
 
-Geometry: a lattice of half cells. Cell ``(x, y)`` has its centre at ``(2x+1, 2y+1)``; wall
-midpoints are the lattice points with one even coordinate (``(2x, 2y+1)`` is the wall west
-of the cell, ``(2x+1, 2y)`` the wall south of it); posts (both even) are never visited.
-A pose is a lattice point and one of eight headings (0 = north, clockwise in 45 degree
-steps): orthogonal headings at cell centres, diagonal headings on wall midpoints, as in
-kerikun11's ``StepMapSlalom``. Every command is a walk of half steps through the lattice;
-it is possible where every wall midpoint it crosses is open:
-
-* ``F<k>``: 2k half steps ahead; ``F90``: ahead 2, aside 2 (centre to centre, one cell
-  across); ``F180``: ahead 2, aside 2, back 2; ``F45``: ahead 2, aside 1 (onto a wall,
-  heading diagonally); ``F135``: ahead 2, aside 2, back 1;
-* ``FS90``, the small search turn, is taken in the cell where the heading changes, like a
-  pivot: aside 2, to the side neighbour's centre. Physically it runs edge to edge inside
-  the cell; the half cell it runs out after the turn is the half cell the straight before
-  it did not need to run in, so the command's time is the turn's own and consecutive
-  corners (staircases) can be run without diagonals;
-* from a diagonal pose: ``D<n>`` n wall-to-wall steps; the 45 and 135 degree exits (the
-  reverse walks of the entries); ``FV90``: one diagonal step, then one at 90 degrees.
+Geometry is :mod:`planner.lattice` (a walk of half steps per command), timing
+:mod:`planner.program`; both are re-exported here for the callers that import them from
+this module.
 
 The planner is Dijkstra over states (pose, speed, whether a straight just ended) whose
 edges are single commands weighted by the same :func:`planner.timing.duration` that
@@ -29,209 +14,36 @@ pivots (kerikun11's model), the speed layers collapse into one: stopping can onl
 time there, and a straight split in two is never faster than the whole one. As some
 fastest program never runs two straights in a row, straights are only added from states
 another command (or the start) enters to states another command leaves (or goals).
-The graph is built with numpy and searched with scipy's C Dijkstra; ``tests/test_fastest``
-proves it exact against a brute force over programs on small mazes.
+The search is :mod:`planner.kernel`, compiled with numba: Dijkstra over this graph without
+building it (each settled state generates its commands from maze-independent tables cached
+per model and profile). Where numba is missing, or ``MICROMOUSE_PLANNER=scipy``, the graph
+is built with numpy and searched with scipy's C Dijkstra (:func:`_build_graph`).
+``tests/test_fastest`` proves the planner exact against a brute force over programs on small
+mazes, and the two searches equal.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Iterable, NamedTuple, Sequence
 
 import numpy as np
 
-from planner.commands import Command, Op, merge_straights
+from planner.commands import Command, Op, count_turns, merge_straights, turn_degrees
 from planner.errors import InvalidMazeError, NoRouteError, TimingModelError
+from planner.lattice import (DIRS, Pose, command_steps, lattice_open, route_of, start_pose,
+                             trace)
 from planner.maze import Cell, Heading, Maze, WallState
 from planner.profiles import Profile, get_profile
+from planner.program import ProgramTiming, time_program
 from planner.route import Route
-from planner.timing import MotionContext, TimingModel, duration, try_duration, turn_kind
+from planner.timing import MotionContext, TimingModel, try_duration, turn_kind
 
-DIRS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
-"""Unit lattice vectors of the eight headings, north first, clockwise."""
-
-Pose = tuple[int, int, int]
-
-
-# --------------------------------------------------------------------------- geometry
-
-def _sign(op: Op) -> int:
-    return 1 if op.eighths > 0 else -1
-
-
-def _diag_step(x: int, y: int, d: int) -> list[tuple[int, int]]:
-    vx, vy = DIRS[d]
-    return [(vx, 0), (0, vy)] if x % 2 == 0 else [(0, vy), (vx, 0)]
-
-
-def command_steps(command: Command, pose: Pose) -> tuple[list[tuple[int, int]], int] | None:
-    """The half steps of ``command`` from ``pose`` and the heading after it, or ``None``
-    where the command cannot start at such a pose (a diagonal op at a cell centre, ...)."""
-    x, y, d = pose
-    op = command.op
-    along = d % 2 == 0
-    if op == Op.STOP:
-        return [], d
-    if along:
-        a = DIRS[d]
-        if op == Op.FORWARD:
-            return [a] * (2 * command.count), d
-        if op.is_pivot:
-            return [], (d + op.eighths) % 8
-        kind = turn_kind(op)
-        if kind is None or kind == "FV90":
-            return None
-        s = _sign(op)
-        c = DIRS[(d + 2 * s) % 8]
-        back = (-a[0], -a[1])
-        if kind == "FS90":
-            return [c, c], (d + 2 * s) % 8
-        if kind == "F90":
-            return [a, a, c, c], (d + 2 * s) % 8
-        if kind == "F180":
-            return [a, a, c, c, back, back], (d + 4) % 8
-        if kind == "F45":
-            return [a, a, c], (d + s) % 8
-        if kind == "F135":
-            return [a, a, c, c, back], (d + 3 * s) % 8
-        return None
-    kind = turn_kind(op)
-    if op == Op.DIAGONAL:
-        steps: list[tuple[int, int]] = []
-        px, py = x, y
-        for _ in range(command.count):
-            part = _diag_step(px, py, d)
-            steps += part
-            px, py = px + DIRS[d][0], py + DIRS[d][1]
-        return steps, d
-    if kind in ("F45", "F135"):
-        h1, h2 = _diag_step(x, y, d)
-        if kind == "F45":
-            end = DIRS.index(h2)
-            steps = [h1, h2, h2]
-        else:
-            back = (-h1[0], -h1[1])
-            end = DIRS.index(back)
-            steps = [h1, h2, h2, back, back]
-        change = (end - d) % 8
-        want = (op.eighths) % 8
-        return (steps, end) if change == want else None
-    if kind == "FV90":
-        s = _sign(op)
-        d2 = (d + 2 * s) % 8
-        first = _diag_step(x, y, d)
-        qx, qy = x + DIRS[d][0], y + DIRS[d][1]
-        return first + _diag_step(qx, qy, d2), d2
-    return None
-
-
-def lattice_open(maze: Maze) -> np.ndarray:
-    """``(2W+1, 2H+1)`` booleans: cell centres True, wall midpoints True when known open."""
-    w, h = maze.width, maze.height
-    grid = np.zeros((2 * w + 1, 2 * h + 1), bool)
-    grid[1::2, 1::2] = True
-    grid[1::2, 0::2] = (maze.horizontal_array() == WallState.OPEN).T
-    grid[0::2, 1::2] = (maze.vertical_array() == WallState.OPEN).T
-    return grid
-
-
-def trace(program: Iterable[Command], maze: Maze, start: Pose | None = None
-          ) -> tuple[list[tuple[int, int]], Pose]:
-    """The lattice points a program visits from ``start`` (default: the maze's start pose),
-    and its final pose. Raises :class:`InvalidMazeError` where it crosses a wall or a
-    command cannot start at its pose."""
-    grid = lattice_open(maze)
-    pose = start if start is not None else start_pose(maze)
-    points = [(pose[0], pose[1])]
-    for index, command in enumerate(program):
-        walk = command_steps(command, pose)
-        if walk is None:
-            raise InvalidMazeError(f"command {index + 1} ({command.text}) cannot start at pose {pose}")
-        steps, heading = walk
-        x, y = pose[0], pose[1]
-        for dx, dy in steps:
-            x, y = x + dx, y + dy
-            if not (0 <= x < grid.shape[0] and 0 <= y < grid.shape[1]) or not grid[x, y]:
-                raise InvalidMazeError(f"command {index + 1} ({command.text}) runs into a wall at half-cell point {(x, y)}")
-            points.append((x, y))
-        pose = (x, y, heading)
-    return points, pose
-
-
-def start_pose(maze: Maze) -> Pose:
-    x, y = maze.start
-    return (2 * x + 1, 2 * y + 1, 2 * int(maze.start_heading))
-
-
-def route_of(points: Sequence[tuple[int, int]], start_heading: Heading) -> Route:
-    """The cells whose centres a lattice walk passes, in order (a diagonal passes the cells
-    between its wall midpoints)."""
-    cells: list[Cell] = []
-    for x, y in points:
-        if x % 2 == 1 and y % 2 == 1:
-            cell = ((x - 1) // 2, (y - 1) // 2)
-            if not cells or cells[-1] != cell:
-                cells.append(cell)
-    return Route(tuple(cells), start_heading)
-
-
-# --------------------------------------------------------------------------- timing
-
-@dataclass(frozen=True)
-class ProgramTiming:
-    """A program's predicted time and each command's share."""
-
-    time_s: float
-    breakdown: tuple[tuple[Command, float], ...]
-    program: tuple[Command, ...]
-
-
-def time_program(program: Iterable[Command], model: TimingModel, *, diagonal_at: Sequence[bool] | None = None
-                 ) -> ProgramTiming:
-    """Time ``program`` under ``model``: from ``model.start_speed``; a straight exits at the
-    entry speed of the command after it (a turn's speed, rest before a pivot, STOP or
-    another straight, ``end_speed`` at the end); a STOP is appended when the program ends
-    faster than ``end_speed``. ``diagonal_at[i]``: command i starts on a diagonal (only
-    changes the braking rate of turns and STOP; derived from the commands when omitted)."""
-    commands = list(program)
-    if diagonal_at is None:
-        diagonal_at = _diagonal_flags(commands)
-    speed = model.start_speed
-    previous: Command | None = None
-    breakdown: list[tuple[Command, float]] = []
-    total = 0.0
-    for index, command in enumerate(commands):
-        following = commands[index + 1] if index + 1 < len(commands) else None
-        exit_ = model.entry_speed(following) if command.op.is_straight else 0.0
-        context = MotionContext(speed, exit_, previous, bool(diagonal_at[index]))
-        t = duration(command, context, model)
-        breakdown.append((command, t))
-        total += t
-        speed = model.exit_speed(command, speed, exit_)
-        previous = command
-    if speed > model.end_speed:
-        stop = Command(Op.STOP)
-        t = duration(stop, MotionContext(speed, 0.0, previous, bool(commands) and _ends_diagonal(commands)), model)
-        breakdown.append((stop, t))
-        commands.append(stop)
-        total += t
-    return ProgramTiming(total, tuple(breakdown), tuple(commands))
-
-
-def _diagonal_flags(commands: Sequence[Command]) -> list[bool]:
-    """Whether each command starts with a diagonal heading (from the heading changes)."""
-    flags = []
-    eighths = 0
-    for command in commands:
-        flags.append(eighths % 2 == 1)
-        eighths += command.op.eighths
-    return flags
-
-
-def _ends_diagonal(commands: Sequence[Command]) -> bool:
-    return sum(c.op.eighths for c in commands) % 2 == 1
+__all__ = ["DIRS", "FastestPlan", "Pose", "ProgramTiming", "command_steps", "fastest_on_route",
+           "lattice_open", "plan_fastest", "route_of", "start_pose", "time_program", "trace"]
 
 
 # --------------------------------------------------------------------------- the plan
@@ -247,6 +59,17 @@ class FastestPlan:
     profile: str
     timing: str
 
+    @property
+    def turns(self) -> int:
+        """The program's turns (:func:`planner.commands.count_turns`), not the zig-zag of
+        the cells a diagonal passes."""
+        return count_turns(self.program)
+
+    @property
+    def turn_degrees(self) -> int:
+        """The program's total absolute heading change, in degrees."""
+        return turn_degrees(self.program)
+
 
 def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot") -> FastestPlan:
     """The exact minimum-time program from the start (at its centre, facing
@@ -255,8 +78,42 @@ def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot
     profile = get_profile(profile)
     _check_turns(model, profile)
     maze = maze.known()
-    graph = _build_graph(maze, model, profile)
-    return graph.solve()
+    if _use_kernel():
+        return _solve_compiled(maze, model, profile)
+    return _build_graph(maze, model, profile).solve()
+
+
+def _use_kernel() -> bool:
+    """Whether to search with the compiled kernel (:mod:`planner.kernel`): where numba is
+    installed and ``MICROMOUSE_PLANNER`` is not ``scipy`` (the graph built with numpy and
+    searched by scipy, kept as the reference the kernel is tested against)."""
+    global _KERNEL
+    if _KERNEL is None:
+        if os.environ.get("MICROMOUSE_PLANNER", "") == "scipy":
+            return False
+        try:
+            import planner.kernel  # noqa: F401  (numba: about a second, once per process)
+        except (ImportError, RuntimeError, OSError):
+            # no numba, or no writable place for its cache (numba refuses cache=True then):
+            # the scipy search gives the same plans, only slower
+            _KERNEL = False
+        else:
+            _KERNEL = True
+    return _KERNEL
+
+
+_KERNEL: bool | None = None
+
+
+def compile_kernel() -> bool:
+    """Compile (or load from numba's disk cache) the planner's kernel now, by planning a
+    tiny maze; False where numba is not installed (the planner then uses scipy)."""
+    if not _use_kernel():
+        return False
+    from planner.timing import load_timing
+
+    plan_fastest(Maze.empty(2, 2, goals=[(1, 1)]), load_timing("kerikun-halfsize"), "diagonal")
+    return True
 
 
 @lru_cache(maxsize=64)
@@ -957,3 +814,215 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
                     keep = np.flatnonzero(np.isfinite(weights) & leaves[dst_layer])
                     g.add(src_u[keep], dst_layer[keep], weights[keep])
     return g
+
+
+# --------------------------------------------------------------------------- the compiled search
+
+class _KernelTables(NamedTuple):
+    """Everything :func:`planner.kernel.search` needs that does not depend on the maze, for
+    one (model, profile): the speed layers and every command's weight from each."""
+
+    layers: tuple[tuple[int, float], ...]
+    start_layer: int
+    layer_terminal: np.ndarray
+    layer_start_only: np.ndarray
+    t_range: np.ndarray
+    t_op: np.ndarray
+    t_end: np.ndarray
+    n_range: np.ndarray
+    need: np.ndarray
+    turn_w: np.ndarray
+    turn_dst: np.ndarray
+    piv_op: np.ndarray
+    piv_turn: np.ndarray
+    piv_w: np.ndarray
+    rest: int
+    stop_w: np.ndarray
+    str_dst: np.ndarray
+    str_w: np.ndarray
+    str_op: np.ndarray
+    diagonal_straights: bool
+
+
+@lru_cache(maxsize=64)
+def _kernel_tables(model: TimingModel, profile: Profile) -> _KernelTables:
+    """The layers and weights of :func:`_build_graph`'s graph, as tables: free layers (0,
+    speed) and after-straight layers (1, exit speed), or one layer where they collapse."""
+    from planner.kernel import OPS
+
+    op_index = {op: i for i, op in enumerate(OPS)}
+    ops = profile.ops
+    turn_ops = list(_smooth_turns(profile))
+    pivots = [op for op in (Op.PIVOT_LEFT, Op.PIVOT_RIGHT, Op.PIVOT_AROUND) if op in ops]
+    has_diag = _has_diagonal(ops)
+    turn_speed = {op: model.turn(turn_kind(op) or "").speed for op in turn_ops}
+    speeds_used = set(turn_speed.values())
+    collapsed = (not pivots and len(speeds_used) <= 1
+                 and speeds_used <= {model.start_speed} and model.start_speed == model.end_speed)
+    if collapsed:
+        layers: list[tuple[int, float]] = [(0, model.start_speed)]
+        after_speeds: list[float] = []
+    else:
+        free_speeds = sorted({model.start_speed, 0.0} | speeds_used)
+        after_speeds = sorted(speeds_used | ({0.0} if pivots else set()) | {model.end_speed})
+        layers = [(0, s) for s in free_speeds] + [(1, s) for s in after_speeds]
+    index = {key: i for i, key in enumerate(layers)}
+    n_layers = len(layers)
+    terminal = np.array([(flag == 0 and s <= model.end_speed) or (flag == 1 and s == model.end_speed)
+                         for flag, s in layers], np.uint8)
+    start_only = np.array([not collapsed and flag == 0 and s != 0.0 and s not in speeds_used
+                           for flag, s in layers], np.uint8)
+
+    # turn walks per start class and heading, and the lattice points each must find open
+    t_range = np.zeros((24, 2), np.int64)
+    t_op: list[int] = []
+    t_end: list[tuple[int, int, int]] = []
+    n_range: list[tuple[int, int]] = []
+    need: list[tuple[int, int]] = []
+    for cls, (rx, ry) in enumerate(((1, 1), (2, 1), (1, 2))):
+        for d in range(8):
+            t_range[cls * 8 + d, 0] = len(t_op)
+            if (d % 2 == 0) == (cls == 0):
+                for op in sorted(turn_ops, key=lambda o: o.value):
+                    walk = command_steps(Command(op), (rx, ry, d))
+                    if walk is None:
+                        continue
+                    first = len(need)
+                    x = y = 0
+                    for dx, dy in walk[0]:
+                        x, y = x + dx, y + dy
+                        need.append((x, y))
+                    t_op.append(op_index[op])
+                    t_end.append((x, y, walk[1]))
+                    n_range.append((first, len(need)))
+            t_range[cls * 8 + d, 1] = len(t_op)
+    turn_w = np.full((len(OPS), n_layers, 2), np.inf)
+    turn_dst = np.zeros((len(OPS), n_layers), np.int64)
+    for op in turn_ops:
+        o, v_out = op_index[op], turn_speed[op]
+        for li, (flag, s) in enumerate(layers):
+            if collapsed or flag == 0 or s == v_out:
+                u = s if flag == 0 else v_out
+                turn_dst[o, li] = 0 if collapsed else index[(0, v_out)]
+                for diag in (0, 1):
+                    turn_w[o, li, diag] = _turn_weight(model, (op,), u, bool(diag))
+    piv_w = np.full((len(pivots), n_layers), np.inf)
+    stop_w = np.full((n_layers, 2), np.inf)
+    if not collapsed:
+        for li, (flag, s) in enumerate(layers):
+            if flag == 0 or s == 0.0:
+                for i, op in enumerate(pivots):
+                    piv_w[i, li] = _turn_weight(model, (op,), s, False)
+            if flag == 0 and s > 0:
+                for diag in (0, 1):
+                    stop_w[li, diag] = _turn_weight(model, (Op.STOP,), s, bool(diag))
+    width = max(1, len(after_speeds))
+    str_dst = np.full((n_layers, width), -1, np.int64)
+    str_w = np.full((n_layers, width, 2, _KMAX + 1), np.inf)
+    for li, (flag, s) in enumerate(layers):
+        if flag != 0:
+            continue
+        exits = [(0, s)] if collapsed else [(index[(1, w)], w) for w in after_speeds]
+        for j, (dst, w) in enumerate(exits):
+            str_dst[li, j] = dst
+            str_w[li, j, 0] = _straight_table(model, Op.FORWARD, s, w)[0]
+            str_w[li, j, 1] = _straight_table(model, Op.DIAGONAL, s, w)[0]
+    tables = _KernelTables(
+        tuple(layers), index[(0, model.start_speed)], terminal, start_only, t_range,
+        np.array(t_op, np.int64), np.array(t_end, np.int64).reshape(-1, 3),
+        np.array(n_range, np.int64).reshape(-1, 2), np.array(need, np.int64).reshape(-1, 2),
+        turn_w, turn_dst, np.array([op_index[op] for op in pivots], np.int64),
+        np.array([op.eighths % 8 for op in pivots], np.int64), piv_w,
+        -1 if collapsed else index[(0, 0.0)], stop_w, str_dst, str_w,
+        np.array([op_index[Op.FORWARD], op_index[Op.DIAGONAL], op_index[Op.STOP]], np.int64),
+        Op.DIAGONAL in ops)
+    for value in tables:
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    return tables
+
+
+def _solve_compiled(maze: Maze, model: TimingModel, profile: Profile) -> FastestPlan:
+    """:func:`plan_fastest` by :func:`planner.kernel.search`; the program is read off the
+    moves that reached each state of the best path, each timed with the number its edge
+    weighed, and the route is the cells the kernel saw the path pass."""
+    from planner.kernel import search
+
+    tb = _kernel_tables(model, profile)
+    gy = 2 * maze.height + 1
+    per_layer = (2 * maze.width + 1) * gy * 8
+    goals = np.array([(2 * x + 1) * gy + 2 * y + 1 for x, y in maze.goals], np.int64)
+    sx, sy, sd = start_pose(maze)
+    start = tb.start_layer * per_layer + (sx * gy + sy) * 8 + sd
+    path, codes, planned, cells = search(
+        np.frombuffer(maze.horizontal, np.uint8), np.frombuffer(maze.vertical, np.uint8),
+        maze.width, maze.height, goals, start, tb.layer_terminal, tb.layer_start_only,
+        tb.t_range, tb.t_op, tb.t_end, tb.n_range, tb.need, tb.turn_w, tb.turn_dst, tb.piv_op,
+        tb.piv_turn, tb.piv_w, tb.rest, tb.stop_w, tb.str_dst, tb.str_w, tb.str_op,
+        tb.diagonal_straights)
+    if not len(path):
+        raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
+                           f"with the {profile.name} profile")
+    states = path.tolist()
+    moves = _kernel_moves(model, profile)
+    breakdown: list[tuple[Command, float]] = []
+    straights_in_a_row = was_straight = False
+    layer = states[0] // per_layer
+    for i, c in enumerate(codes.tolist()):
+        after = states[i + 1] // per_layer
+        key = (c, layer, after, states[i] & 1)
+        move = moves.get(key)
+        if move is None:
+            pair = _kernel_move(model, tb, *key)
+            move = moves[key] = (pair, pair[0].op.is_straight)
+        breakdown.append(move[0])
+        if move[1]:
+            straights_in_a_row = straights_in_a_row or was_straight
+        was_straight = move[1]
+        layer = after
+    route = object.__new__(Route)  # the kernel's cells follow the lattice walk: neighbours
+    object.__setattr__(route, "cells", tuple(zip(*cells.T.tolist())))
+    object.__setattr__(route, "start_heading", maze.start_heading)
+    return _finish(maze, model, profile, breakdown, straights_in_a_row, planned, route)
+
+
+@lru_cache(maxsize=64)
+def _kernel_moves(model: TimingModel, profile: Profile
+                  ) -> dict[tuple[int, int, int, int], tuple[tuple[Command, float], bool]]:
+    """The (command, time) of a kernel move, and whether it is a straight, by (code, source
+    layer, target layer, diagonal start); filled as moves are met (a plain dict: the hot
+    path's lookup)."""
+    return {}
+
+
+def _kernel_move(model: TimingModel, tb: _KernelTables, code: int, src: int, dst: int, diag: int
+                 ) -> tuple[Command, float]:
+    from planner.kernel import OPS
+
+    op, low = OPS[code >> 10], code & 1023
+    u, v = tb.layers[src][1], tb.layers[dst][1]
+    if op.is_straight:
+        return _straight_command(model, op, u, v, low)
+    return Command(op), _turn_weight(model, (op,), u, bool(diag))
+
+
+def _finish(maze: Maze, model: TimingModel, profile: Profile, breakdown: list[tuple[Command, float]],
+            straights_in_a_row: bool, planned: float, route: Route | None = None) -> FastestPlan:
+    """The plan from the commands of a best path: straights that a tie put in a row merged
+    (and the program re-timed then, as where it ends faster than the end speed); its time
+    checked against the search's."""
+    program = tuple(command for command, _ in breakdown)
+    merged = merge_straights(program) if straights_in_a_row else program
+    if merged != program or (program and program[-1].op.is_straight is False
+                             and model.exit_speed(program[-1], 0.0, 0.0) > model.end_speed):
+        timing = time_program(merged, model)  # rare: re-time what changed
+        breakdown, program, total = list(timing.breakdown), timing.program, timing.time_s
+    else:
+        total = 0.0
+        for _, t in breakdown:  # the order and the numbers time_program uses
+            total += t
+    if not math.isclose(total, planned, rel_tol=1e-9, abs_tol=1e-9):
+        raise TimingModelError(f"internal: planned {planned} s but the program times {total} s")
+    if route is None:  # (merging straights and a final STOP leave the cells as they are)
+        route = _route_of_program(program, start_pose(maze), maze.start_heading)
+    return FastestPlan(route, program, total, tuple(breakdown), profile.name, model.name)
