@@ -57,10 +57,12 @@ def _inverse_softplus(y: float) -> float:
 
 
 class Plan(NamedTuple):
-    """Per maze: Q (B, 4, H, W, A) and V (B, 4, H, W), indexed [heading, y, x]."""
+    """Per maze: Q (B, 4, H, W, A) and V (B, 4, H, W), indexed [heading, y, x]; ``frozen``
+    (B, 4, H*W) the value after the backups the gradient does not flow through."""
 
     q: torch.Tensor
     v: torch.Tensor
+    frozen: torch.Tensor
 
 
 class MazePolicy(nn.Module):
@@ -105,9 +107,11 @@ class MazePolicy(nn.Module):
 
     # ------------------------------------------------------------------ the plan
 
-    def plan(self, static: torch.Tensor) -> Plan:
+    def plan(self, static: torch.Tensor, frozen: torch.Tensor | None = None) -> Plan:
         """Value iteration over the mazes of ``static`` (B, 6*H*W: the observation's
-        ``walls``, ``bfs`` and ``goal`` fields, in that order)."""
+        ``walls``, ``bfs`` and ``goal`` fields, in that order). ``frozen``: reuse the value
+        after the no-gradient backups from an earlier plan with the same weights (PPO's
+        update does, as a target network would)."""
         w, h, n, kmax = self.width, self.height, self.width * self.height, self.kmax
         b = static.shape[0]
         walls = static[:, :4 * n].reshape(b, 4, n) > 0.5
@@ -143,18 +147,19 @@ class MazePolicy(nn.Module):
             new_v = torch.where(goal4, torch.zeros_like(v), q.max(dim=3).values)
             return q, new_v
 
-        frozen = max(self.iterations - self.grad_iterations, 0)
-        with torch.no_grad():
-            v_frozen = v.detach()
-            for _ in range(frozen):
-                _, v_frozen = backup(v_frozen)
-        v = v_frozen if frozen else v
+        n_frozen = max(self.iterations - self.grad_iterations, 0)
+        if frozen is None:
+            with torch.no_grad():
+                frozen = v.detach()
+                for _ in range(n_frozen):
+                    _, frozen = backup(frozen)
+        v = frozen if n_frozen else v
         q = torch.zeros(0)
-        for _ in range(self.iterations - frozen):
+        for _ in range(self.iterations - n_frozen):
             q, v = backup(v)
         if q.numel() == 0:
             q, _ = backup(v)
-        return Plan(q.reshape(b, 4, h, w, self.n_actions), v.reshape(b, 4, h, w))
+        return Plan(q.reshape(b, 4, h, w, self.n_actions), v.reshape(b, 4, h, w), frozen)
 
     def head(self, plan: Plan, index: torch.Tensor, x: torch.Tensor, y: torch.Tensor,
              heading: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -277,7 +277,7 @@ class BatchSim:
         if cfg.wrong_way:
             reward -= cfg.wrong_way * (gained < 0)
         reward += cfg.goal * terminated
-        self.prev = a
+        self.prev = a.copy()
         done = terminated | truncated
         final_state = np.stack([self.maze, self.x, self.y, self.h], axis=1)
         result = StepResult(reward, terminated, truncated, dt, self.elapsed.copy(), self.steps.copy(),

@@ -1,0 +1,334 @@
+"""Masked PPO for the maze sim, in one file (CleanRL's ``ppo.py`` shape: an ``Args``
+dataclass, everything seeded, one function from config to metrics).
+
+Masking: invalid actions' logits are set to :data:`planner.rl.policy.MASKED_LOGIT`, and the
+entropy is summed over valid actions only. Truncation (the step limit) is not termination:
+the reward of a truncated step gets ``gamma * V(final state)`` added, the value the episode
+would still have had, and only then is the step treated as an episode end for GAE (CleanRL's
+``done = terminated or truncated`` without this bootstraps a time-out as if it were the
+goal). ``torch.set_num_threads(args.threads)``, 1 by default: two threads on a shared 2-core
+machine are ~10x slower.
+
+The policy is :class:`planner.rl.policy.MazePolicy`. A rollout computes each maze's plan
+once (the weights are fixed during it) and keeps its no-gradient part; the update reuses
+that part and differentiates the last ``grad_iterations`` backups (a target network, in
+effect), with minibatches grouped by maze so each plan is computed once per minibatch.
+
+Checkpoints: ``<out>/policy.pt`` (best by evaluation) and ``<out>/last.pt`` state dicts with
+their JSON metadata, ``<out>/train_state.pt`` (optimizer state dict and counters, for
+``resume``), ``<out>/log.csv``. All loaded with ``weights_only=True``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from planner.maze import Maze
+
+
+@dataclass
+class Args:
+    """Training configuration (every field has a CLI flag in ``micromouse train``)."""
+
+    out: str = "runs/rl"
+    seed: int = 0
+    timing: str = "classic"
+    profile: str = "pivot"
+    maze_set: str = ("braid@16x16*600+partial-braid:0.3@16x16*600+partial-braid:0.7@16x16*600"
+                     "+perfect@16x16*200")
+    disagree_share: float = 0.7
+    eval_set: str = "braid@16x16*40+partial-braid:0.5@16x16*40+perfect@16x16*20"
+    eval_seed: int = 1_000_000
+    curriculum: bool = True
+    timing_spread: float = 0.0
+    total_steps: int = 1_000_000
+    num_envs: int = 64
+    num_steps: int = 64
+    max_steps: int = 256
+    learning_rate: float = 0.01
+    gamma: float = 1.0
+    gae_lambda: float = 0.95
+    update_epochs: int = 2
+    minibatch_mazes: int = 16
+    clip_coef: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    iterations: int = 64
+    grad_iterations: int = 4
+    goal_reward: float = 1.0
+    time_weight: float = 1.0
+    turn_cost: float = 0.0
+    progress_weight: float = 0.0
+    stall: float = 0.0
+    wrong_way: float = 0.0
+    eval_every: int = 10
+    patience: int = 0
+    threads: int = 1
+    resume: str = ""
+    max_minutes: float = 0.0
+    tensorboard: bool = True
+    reproduce: str = ""
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` returns: the final metrics, the log rows and the best checkpoint."""
+
+    metrics: dict[str, Any]
+    history: list[dict[str, Any]] = field(default_factory=list)
+    checkpoint: str = ""
+
+
+def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequence[Maze] | None = None,
+          on_progress: Callable[[dict[str, Any]], None] | None = None) -> TrainResult:
+    """Train a policy; ``mazes`` (e.g. one explored contest maze) replaces ``args.maze_set``,
+    ``eval_mazes`` the held-apart ``args.eval_set``. Returns metrics; writes ``args.out``."""
+    import torch
+    from planner.rl import observation
+    from planner.rl.evaluate import NetworkAgent, evaluate_agent, reference_times
+    from planner.rl.mazesets import Curriculum, generate_set, time_tables
+    from planner.rl.policy import PolicyMeta, build_policy, save_policy
+    from planner.rl.sim import BatchSim, MazePool, RewardConfig, action_table
+    from planner.timing import load_timing
+
+    if args.profile != "pivot":
+        raise ValueError(f"the RL sim runs the pivot profile only, not {args.profile!r}")
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    started = time.monotonic()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    model = load_timing(args.timing)
+    train_mazes = list(mazes) if mazes else generate_set(args.maze_set, seed=args.seed, model=model,
+                                                         disagree_share=args.disagree_share)
+    held = list(eval_mazes) if eval_mazes else (list(mazes) if mazes else
+                                                generate_set(args.eval_set, seed=args.eval_seed))
+    pool = MazePool.of(train_mazes)
+    width, height = pool.size
+    actions = action_table(max(width, height))
+    tables = time_tables(actions, model, spread=args.timing_spread, seed=args.seed)
+    reward = RewardConfig(args.goal_reward, args.time_weight, args.turn_cost, args.progress_weight,
+                          args.stall, args.wrong_way)
+    curriculum = Curriculum.of(train_mazes) if args.curriculum and len(train_mazes) > 1 else None
+    sim = BatchSim(pool, tables, args.num_envs, max_steps=args.max_steps, reward=reward, seed=args.seed,
+                   maze_weights=curriculum.weights(0.0) if curriculum else None)
+    static = torch.as_tensor(observation.maze_features(pool))
+    held_refs = [reference_times(m, model, args.profile) for m in held]
+    held_names = [f"eval{i}" for i in range(len(held))]
+
+    arch = {"kind": "value-iteration-network", "iterations": args.iterations,
+            "grad_iterations": args.grad_iterations}
+    meta = PolicyMeta(width, height, tuple(c.text for c in actions), args.timing, args.profile, arch,
+                      tuple(observation.layout(width, height, len(actions))), args.reproduce,
+                      {"args": asdict(args), "train_mazes": len(train_mazes), "eval_mazes": len(held)})
+    policy = build_policy(meta)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
+    global_step, update = 0, 0
+    if args.resume:
+        resume = Path(args.resume)
+        policy.load_state_dict(torch.load(resume / "last.pt", weights_only=True))
+        state = torch.load(resume / "train_state.pt", weights_only=True)
+        optimizer.load_state_dict(state["optimizer"])
+        global_step, update = int(state["global_step"]), int(state["update"])
+
+    writer = None
+    if args.tensorboard:
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+            writer = SummaryWriter(str(out / "tb"))
+        except ImportError:
+            writer = None
+
+    n_envs, n_steps, n_actions = args.num_envs, args.num_steps, len(actions)
+    mz = np.zeros((n_steps, n_envs), np.int64)
+    xs, ys, hs = (np.zeros((n_steps, n_envs), np.int64) for _ in range(3))
+    masks = np.zeros((n_steps, n_envs, n_actions), bool)
+    acts = np.zeros((n_steps, n_envs), np.int64)
+    logps, values, rewards, dones = (np.zeros((n_steps, n_envs)) for _ in range(4))
+    h_, w_ = height, width
+    q_all = torch.zeros(len(pool), 4, h_, w_, n_actions)
+    v_all = torch.zeros(len(pool), 4, h_, w_)
+    frozen_all = torch.zeros(len(pool), 4, h_ * w_)
+    fresh = np.zeros(len(pool), bool)
+
+    def ensure_plans(ids: np.ndarray) -> None:
+        need = np.unique(ids[~fresh[ids]])
+        if need.size:
+            with torch.no_grad():
+                for i in range(0, need.size, 64):
+                    part = torch.as_tensor(need[i:i + 64])
+                    plan = policy.plan(static[part])
+                    q_all[part], v_all[part], frozen_all[part] = plan.q, plan.v, plan.frozen
+            fresh[need] = True
+
+    def state_values(ids: np.ndarray, x: np.ndarray, y: np.ndarray, h: np.ndarray) -> np.ndarray:
+        ensure_plans(ids)
+        v = v_all[torch.as_tensor(ids), torch.as_tensor(h), torch.as_tensor(y), torch.as_tensor(x)]
+        return (policy.value_scale * v + policy.value_bias).detach().numpy()
+
+    history: list[dict[str, Any]] = []
+    best_score: tuple[float, float] | None = None
+    best_path = ""
+    evals_since_best = 0
+    stats: dict[str, float] = {}
+    episode_times: list[float] = []
+    episode_success: list[float] = []
+    log_path = out / "log.csv"
+    log_file = log_path.open("a" if args.resume else "w", newline="", encoding="utf-8")
+    log: csv.DictWriter | None = None
+    total_updates = max(1, args.total_steps // (n_envs * n_steps))
+
+    while update < total_updates:
+        if args.max_minutes and time.monotonic() - started > 60 * args.max_minutes:
+            break
+        update += 1
+        if curriculum is not None:
+            sim.maze_weights = curriculum.weights(update / total_updates)
+        fresh[:] = False
+        # ---------------------------------------------------------------- rollout
+        for t in range(n_steps):
+            ids = sim.maze.copy()
+            ensure_plans(ids)
+            mask = sim.action_mask()
+            mz[t], xs[t], ys[t], hs[t], masks[t] = ids, sim.x, sim.y, sim.h, mask
+            with torch.no_grad():
+                plan = (q_all, v_all, frozen_all)
+                q = plan[0][torch.as_tensor(ids), torch.as_tensor(sim.h), torch.as_tensor(sim.y),
+                            torch.as_tensor(sim.x)]
+                logits = torch.where(torch.as_tensor(mask), q / policy.temperature(),
+                                     torch.full_like(q, -1e9))
+                dist = torch.distributions.Categorical(logits=logits)
+                action = dist.sample()
+                logps[t] = dist.log_prob(action).numpy()
+                vv = plan[1][torch.as_tensor(ids), torch.as_tensor(sim.h), torch.as_tensor(sim.y),
+                             torch.as_tensor(sim.x)]
+                values[t] = (policy.value_scale * vv + policy.value_bias).numpy()
+            acts[t] = action.numpy()
+            result = sim.step(acts[t])
+            r = result.reward.copy()
+            trunc = np.nonzero(result.truncated)[0]
+            if trunc.size:
+                fs = result.final_state[trunc]
+                r[trunc] += args.gamma * state_values(fs[:, 0], fs[:, 1], fs[:, 2], fs[:, 3])
+            rewards[t] = r
+            dones[t] = result.terminated | result.truncated
+            for i in np.nonzero(dones[t])[0]:
+                episode_success.append(float(result.terminated[i]))
+                if result.terminated[i]:
+                    episode_times.append(float(result.final_time[i]))
+            global_step += n_envs
+        next_value = state_values(sim.maze, sim.x, sim.y, sim.h)
+        # ---------------------------------------------------------------- GAE
+        advantages = np.zeros_like(rewards)
+        last = np.zeros(n_envs)
+        for t in reversed(range(n_steps)):
+            nv = next_value if t == n_steps - 1 else values[t + 1]
+            nonterminal = 1.0 - dones[t]
+            delta = rewards[t] + args.gamma * nv * nonterminal - values[t]
+            last = delta + args.gamma * args.gae_lambda * nonterminal * last
+            advantages[t] = last
+        returns = advantages + values
+        # ---------------------------------------------------------------- update
+        flat = lambda a: a.reshape(n_steps * n_envs, *a.shape[2:])  # noqa: E731
+        b_mz, b_x, b_y, b_h = flat(mz), flat(xs), flat(ys), flat(hs)
+        b_mask, b_act, b_logp = flat(masks), flat(acts), flat(logps)
+        b_adv, b_ret, b_val = flat(advantages), flat(returns), flat(values)
+        unique = np.unique(b_mz)
+        clipfracs, kls = [], []
+        for _ in range(args.update_epochs):
+            order = rng.permutation(unique)
+            for g in range(0, order.size, args.minibatch_mazes):
+                group = order[g:g + args.minibatch_mazes]
+                rows = np.nonzero(np.isin(b_mz, group))[0]
+                local = {int(m): i for i, m in enumerate(group)}
+                index = torch.as_tensor([local[int(m)] for m in b_mz[rows]])
+                gt = torch.as_tensor(group)
+                plan = policy.plan(static[gt], frozen_all[gt])
+                logits, value = policy.head(plan, index, torch.as_tensor(b_x[rows]), torch.as_tensor(b_y[rows]),
+                                            torch.as_tensor(b_h[rows]), torch.as_tensor(b_mask[rows]))
+                logp_all = torch.log_softmax(logits, dim=1)
+                act = torch.as_tensor(b_act[rows])
+                new_logp = logp_all.gather(1, act[:, None])[:, 0]
+                mask_t = torch.as_tensor(b_mask[rows])
+                probs = logp_all.exp()
+                entropy = -torch.where(mask_t, probs * logp_all, torch.zeros_like(probs)).sum(dim=1)
+                log_ratio = new_logp - torch.as_tensor(b_logp[rows], dtype=torch.float32)
+                ratio = log_ratio.exp()
+                with torch.no_grad():
+                    kls.append(float(((ratio - 1) - log_ratio).mean()))
+                    clipfracs.append(float(((ratio - 1.0).abs() > args.clip_coef).float().mean()))
+                adv = torch.as_tensor(b_adv[rows], dtype=torch.float32)
+                if adv.numel() > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                pg_loss = torch.max(-adv * ratio, -adv * ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef)).mean()
+                v_loss = 0.5 * ((value - torch.as_tensor(b_ret[rows], dtype=torch.float32)) ** 2).mean()
+                ent = entropy.mean()
+                loss = pg_loss - args.ent_coef * ent + args.vf_coef * v_loss
+                optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(policy.parameters(), args.max_grad_norm)
+                optimizer.step()
+        explained = 1 - np.var(b_ret - b_val) / (np.var(b_ret) + 1e-12)
+        stats = {"policy_loss": pg_loss.item(), "value_loss": v_loss.item(), "entropy": ent.item(),
+                 "approx_kl": float(np.mean(kls)), "clipfrac": float(np.mean(clipfracs)),
+                 "explained_variance": float(explained)}
+        # ---------------------------------------------------------------- evaluate / log
+        last_update = update >= total_updates or (
+            args.max_minutes and time.monotonic() - started > 60 * args.max_minutes)
+        if update % args.eval_every == 0 or last_update:
+            summary = evaluate_agent(NetworkAgent(policy), held, held_names, model, profile=args.profile,
+                                     max_steps=args.max_steps, references=held_refs)["summary"]
+            row = {"step": global_step, "update": update, "minutes": (time.monotonic() - started) / 60,
+                   "eval_success_rate": summary["success_rate"],
+                   "eval_median_ratio_fastest": summary["median_ratio_fastest"],
+                   "eval_gap_closed": summary["gap_closed"], "eval_within_1pct": summary["within_1pct"],
+                   "eval_mean_time_s": summary["mean_time_s"],
+                   "train_success_rate": float(np.mean(episode_success)) if episode_success else math.nan,
+                   "train_mean_time_s": float(np.mean(episode_times)) if episode_times else math.nan,
+                   **stats, "temperature": float(policy.temperature()),
+                   "costs": " ".join(f"{c:.4f}" for c in policy.costs().tolist())}
+            episode_times, episode_success = [], []
+            history.append(row)
+            if log is None:
+                log = csv.DictWriter(log_file, fieldnames=list(row))
+                if not args.resume:
+                    log.writeheader()
+            log.writerow(row)
+            log_file.flush()
+            if writer is not None:
+                for k, v in row.items():
+                    if isinstance(v, (int, float)) and v is not None and k != "step":
+                        writer.add_scalar(k, v, global_step)
+            score = (summary["success_rate"] or 0.0, -(summary["median_ratio_fastest"] or math.inf),
+                     summary["gap_closed"] or -math.inf)
+            save_policy(policy, meta, out / "last.pt")
+            torch.save({"optimizer": optimizer.state_dict(), "global_step": global_step, "update": update},
+                       out / "train_state.pt")
+            if best_score is None or score > best_score:
+                best_score, evals_since_best = score, 0
+                best_path = str(save_policy(policy, meta, out / "policy.pt"))
+            else:
+                evals_since_best += 1
+            if on_progress is not None:
+                on_progress({**row, "total_steps": args.total_steps})
+            if args.patience and evals_since_best >= args.patience:
+                break
+    log_file.close()
+    if writer is not None:
+        writer.close()
+    metrics = dict(history[-1]) if history else {}
+    metrics["best_checkpoint"] = best_path
+    metrics["steps_per_s"] = global_step / max(time.monotonic() - started, 1e-9)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1, default=str) + "\n", encoding="utf-8")
+    return TrainResult(metrics, history, best_path)
