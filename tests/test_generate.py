@@ -322,7 +322,7 @@ def test_cli_writes_file_and_json(tmp_path, capsys: pytest.CaptureFixture[str]) 
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["kind"] == "braid" and summary["size"] == [16, 16] and summary["seed"] == 5
-    assert summary["dead_ends"] == 0 and summary["path"] == str(path)
+    assert summary["dead_ends"] == 0 and summary["output"] == str(path)
     loaded = formats.load_maze(path)
     expected = generate("braid", 16, 16, seed=5, contest=True)
     assert loaded.horizontal == expected.horizontal and loaded.vertical == expected.vertical
@@ -350,5 +350,5 @@ def test_cli_reports_impossible_contest_in_one_line(capsys: pytest.CaptureFixtur
 
 
 def test_cli_kinds_match_the_generator() -> None:
-    from micromouse import maze_generate
+    from micromouse.commands.maze import generate as maze_generate
     assert maze_generate.KINDS == MAZE_KINDS
