@@ -8,7 +8,7 @@ lowering the BFS distance, else a pivot towards a nearer cell) and :class:`Oracl
 
 Per maze: ``maze``, ``success``, ``time_s`` (``None`` when failed), ``fastest_time_s``,
 ``bfs_time_s`` (the BFS route run as fast as the profile allows), ``moves``, ``turns``,
-``program``, ``outcome`` (``goal``, ``timeout``). Summary: ``success_rate``,
+``program``, ``route`` (cells visited), ``outcome`` (``goal``, ``timeout``). Summary: ``success_rate``,
 ``median_ratio_fastest``, ``median_ratio_bfs`` (over successes), ``gap_closed`` =
 sum(t_bfs - t_policy) / sum(t_bfs - t_fastest) over the mazes where BFS is slower than the
 fastest route (a failure counts as t_bfs), and ``within_1pct``.
@@ -197,7 +197,8 @@ def evaluate_agent(agent: Agent, mazes: Sequence[Maze], names: Sequence[str], mo
     for name, maze, run, (fastest, slow) in zip(names, mazes, runs, refs):
         row: dict[str, Any] = {"maze": name, "success": run.success, "outcome": "goal" if run.success else "timeout",
                                "time_s": None, "fastest_time_s": fastest, "bfs_time_s": slow,
-                               "moves": None, "turns": None, "program": format_program(run.program)}
+                               "moves": None, "turns": None, "program": format_program(run.program),
+                               "route": [list(c) for c in run.cells]}
         if run.success:
             route = Route(run.cells, maze.start_heading)
             row.update(time_s=time_program(run.program, model).time_s, moves=route.moves, turns=route.turns)

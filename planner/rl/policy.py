@@ -8,7 +8,8 @@ quantities inside the network, from the observation alone, with learned paramete
 * the *transition structure* is read from the observation's wall map: from (cell, heading)
   a pivot changes the heading, ``Fk`` lands k cells ahead where the walls allow it (the
   same rule as the sim's action mask, computed from ``walls`` and ``goal`` in torch);
-* each action's *cost* is a learned positive number (``softplus(raw_cost)``); nothing of
+* each action's *cost* is a learned positive number (pivots ``softplus(raw_turn_cost)``,
+  ``Fk`` the sum of k learned positive increments, so longer is never cheaper); nothing of
   the timing model is given to the network, it learns the costs from the rewards (the value
   loss regresses the network's value onto observed returns, which are minus elapsed time);
 * ``V_0`` is minus a learned weight times the observation's BFS distance (an allowed
@@ -32,6 +33,7 @@ made it); loaded with ``torch.load(weights_only=True)``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -70,13 +72,19 @@ class MazePolicy(nn.Module):
     (``L R U F1..F(n-3)``, :func:`planner.rl.sim.action_table`)."""
 
     def __init__(self, width: int, height: int, n_actions: int, *, iterations: int = 64,
-                 grad_iterations: int = 4, init_cost: float = 0.5, init_heuristic: float = 0.3,
+                 grad_iterations: int = 4, init_cost: float = 0.5, init_step: float = 0.02,
+                 init_heuristic: float = 0.3,
                  init_temperature: float = 0.1) -> None:
         super().__init__()
         self.width, self.height, self.n_actions = width, height, n_actions
         self.iterations, self.grad_iterations = iterations, grad_iterations
         self.kmax = n_actions - N_TURNS
-        self.raw_cost = nn.Parameter(torch.full((n_actions,), _inverse_softplus(init_cost)))
+        # Pivots: one cost each. Straights: F1's cost plus a positive increment per further
+        # cell, so a longer straight never looks cheaper than a shorter one (the one prior
+        # given; long straights are rare in training and would otherwise keep their guess).
+        self.raw_turn_cost = nn.Parameter(torch.full((N_TURNS,), _inverse_softplus(init_cost)))
+        steps = [_inverse_softplus(init_cost)] + [_inverse_softplus(init_step)] * (self.kmax - 1)
+        self.raw_step_cost = nn.Parameter(torch.tensor(steps))
         self.raw_heuristic = nn.Parameter(torch.tensor(_inverse_softplus(init_heuristic)))
         self.log_temperature = nn.Parameter(torch.tensor(math.log(init_temperature)))
         self.value_scale = nn.Parameter(torch.tensor(1.0))
@@ -100,7 +108,7 @@ class MazePolicy(nn.Module):
 
     def costs(self) -> torch.Tensor:
         """(A,) the learned cost of each action (seconds, if training matched the model)."""
-        return F.softplus(self.raw_cost)
+        return torch.cat([F.softplus(self.raw_turn_cost), torch.cumsum(F.softplus(self.raw_step_cost), 0)])
 
     def temperature(self) -> torch.Tensor:
         return self.log_temperature.exp()
@@ -206,14 +214,14 @@ class PolicyMeta:
     architecture: dict[str, Any]
     observation: tuple[tuple[str, int, int], ...]
     reproduce: str = ""
-    training: dict[str, Any] | None = None
+    training: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def as_json(self) -> dict[str, Any]:
         return {"format": FORMAT, "version": FORMAT_VERSION, "width": self.width, "height": self.height,
                 "actions": list(self.actions), "timing": self.timing, "profile": self.profile,
                 "architecture": self.architecture,
                 "observation": [{"name": n, "offset": o, "length": k} for n, o, k in self.observation],
-                "reproduce": self.reproduce, "training": self.training or {}}
+                "reproduce": self.reproduce, "training": self.training}
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> "PolicyMeta":

@@ -296,8 +296,8 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
                    "eval_mean_time_s": summary["mean_time_s"],
                    "train_success_rate": float(np.mean(episode_success)) if episode_success else math.nan,
                    "train_mean_time_s": float(np.mean(episode_times)) if episode_times else math.nan,
-                   **stats, "temperature": float(policy.temperature()),
-                   "costs": " ".join(f"{c:.4f}" for c in policy.costs().tolist())}
+                   **stats, "temperature": policy.temperature().item(),
+                   "costs": " ".join(f"{c:.4f}" for c in policy.costs().detach().tolist())}
             episode_times, episode_success = [], []
             history.append(row)
             if log is None:

@@ -1,0 +1,140 @@
+"""``micromouse evaluate POLICY MAZE...``: a policy against BFS and the fastest planner.
+
+POLICY is a shipped policy name (``general``), a policy file (``.pt`` with its ``.json``
+beside it), or a reference agent: ``random`` (a random valid action), ``bfs-greedy``
+(follows BFS distances greedily: the floor) or ``oracle`` (exact value iteration: the
+planner's answer, an upper reference). Every policy runs on the same timing model as the
+planners: the policy's own unless ``--timing``/``--profile`` say otherwise.
+
+Per maze: success, the policy's time, the fastest route's, the BFS route's (run as fast as
+the profile allows), moves and turns; then the success rate, the median time ratio to the
+fastest and to the BFS route, ``gap_closed`` = sum(t_bfs - t_policy) / sum(t_bfs - t_fastest)
+over the mazes where BFS is slower (a failure counts as t_bfs), and the share within 1% of
+the fastest time. ``--json`` prints ``{"mazes": [...], "summary": {...}}``. ``--png FILE``
+draws the first maze with the policy's, the fastest and the BFS routes. Exit status 1 when
+the policy fails on a maze, 2 when a file cannot be read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+
+REFERENCE_AGENTS = ("random", "bfs-greedy", "oracle")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("evaluate", help="a trained policy against BFS and the fastest planner",
+                            description=__doc__)
+    parser.add_argument("policy", metavar="POLICY",
+                        help="general, a policy .pt file, or random / bfs-greedy / oracle")
+    parser.add_argument("mazes", metavar="MAZE", nargs="+", help="maze files")
+    add_timing_argument(parser, purpose="default: the policy's own (classic for reference agents)")
+    add_profile_argument(parser, purpose="only pivot is supported by the sim")
+    parser.add_argument("--max-steps", type=int, default=256, metavar="N",
+                        help="commands before an episode is cut off (default: 256)")
+    parser.add_argument("--png", metavar="FILE", help="draw the first maze's routes to this .png")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from micromouse.inputs import load_maze
+    from micromouse.output import print_json, progress
+    from planner.errors import PlannerError
+    from planner.rl.evaluate import BfsGreedyAgent, OracleAgent, RandomAgent, evaluate_agent, reference_times
+    from planner.rl.plan import PolicyError, load_agent
+    from planner.timing import load_timing
+
+    if args.policy in REFERENCE_AGENTS:
+        timing, profile, size = args.timing or "classic", args.profile or "pivot", None
+    else:
+        agent, meta = load_agent(args.policy)
+        timing, profile = args.timing or meta.timing, args.profile or meta.profile  # type: ignore[attr-defined]
+        size = (meta.width, meta.height)  # type: ignore[attr-defined]
+    if profile != "pivot":
+        raise PolicyError(f"the RL sim runs the pivot profile only, not {profile!r}")
+    model = load_timing(timing)
+    if args.policy == "random":
+        agent = RandomAgent(0)
+    elif args.policy == "bfs-greedy":
+        agent = BfsGreedyAgent()
+    elif args.policy == "oracle":
+        agent = OracleAgent(model)
+
+    mazes, names, errors = [], [], []
+    for path in args.mazes:
+        try:
+            maze = load_maze(path).known()
+        except PlannerError as error:
+            errors.append({"maze": path, "error": str(error)})
+            print(f"micromouse: {error}", file=sys.stderr)
+            continue
+        if size is not None and maze.size != size:
+            error_text = f"{path}: the policy is for {size[0]}x{size[1]} mazes, this one is {maze.width}x{maze.height}"
+            errors.append({"maze": path, "error": error_text})
+            print(f"micromouse: {error_text}", file=sys.stderr)
+            continue
+        mazes.append(maze)
+        names.append(path)
+    if not mazes:
+        if args.json:
+            print_json({"error": "no maze could be evaluated", "errors": errors})
+        return EXIT_USER_ERROR
+    refs = [reference_times(m, model, profile) for m in progress(mazes, label="plan")]
+    by_size: dict[tuple[int, int], list[int]] = {}
+    for i, m in enumerate(mazes):
+        by_size.setdefault(m.size, []).append(i)
+    rows: list[dict] = [{}] * len(mazes)
+    for indices in by_size.values():
+        result = evaluate_agent(agent, [mazes[i] for i in indices], [names[i] for i in indices], model,
+                                profile=profile, max_steps=args.max_steps, references=[refs[i] for i in indices])
+        for i, row in zip(indices, result["mazes"]):
+            rows[i] = row
+    from planner.rl.evaluate import summarise
+    summary = summarise(rows)
+    if args.png:
+        _picture(args.png, mazes[0], rows[0], model, profile)
+    if args.json:
+        print_json({"policy": args.policy, "timing": timing, "profile": profile, "mazes": rows,
+                    "summary": summary, "errors": errors})
+    else:
+        _table(args.policy, timing, profile, rows, summary)
+    if errors:
+        return EXIT_USER_ERROR
+    return EXIT_OK if all(r["success"] for r in rows) else EXIT_PROBLEMS
+
+
+def _fmt(value: float | int | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _table(policy: str, timing: str, profile: str, rows: list[dict], s: dict) -> None:
+    print(f"policy {policy}, timing {timing}, profile {profile}")
+    print(f"{'maze':40s} {'ok':>3s} {'time s':>8s} {'fastest':>8s} {'bfs':>8s} {'ratio':>6s} {'moves':>5s} {'turns':>5s}")
+    for r in rows:
+        ratio = r["time_s"] / r["fastest_time_s"] if r["success"] and r["fastest_time_s"] else None
+        print(f"{os.path.basename(r['maze'])[-40:]:40s} {'yes' if r['success'] else 'no':>3s} "
+              f"{_fmt(r['time_s'], '.3f'):>8s} {_fmt(r['fastest_time_s'], '.3f'):>8s} "
+              f"{_fmt(r['bfs_time_s'], '.3f'):>8s} {_fmt(ratio, '.3f'):>6s} "
+              f"{_fmt(r['moves'], 'd'):>5s} {_fmt(r['turns'], 'd'):>5s}")
+    pct = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
+    print(f"success {pct(s['success_rate'])} of {s['mazes']}, median ratio to fastest "
+          f"{_fmt(s['median_ratio_fastest'], '.4f')}, to BFS {_fmt(s['median_ratio_bfs'], '.4f')}, "
+          f"gap closed {pct(s['gap_closed'])}, within 1% {pct(s['within_1pct'])}")
+
+
+def _picture(path: str, maze: object, row: dict, model: object, profile: str) -> None:
+    from micromouse.render import write_png
+    from planner.fastest import fastest_on_route, plan_fastest
+    from planner.route import Route
+    from planner.search import bfs
+
+    routes = [("policy", Route(tuple(tuple(c) for c in row["route"]), maze.start_heading)),  # type: ignore[attr-defined]
+              ("fastest", plan_fastest(maze, model, profile).route),  # type: ignore[arg-type]
+              ("bfs", fastest_on_route(maze, bfs(maze), model, profile).route)]  # type: ignore[arg-type]
+    write_png(maze, path, routes, title=os.path.basename(path))  # type: ignore[arg-type]

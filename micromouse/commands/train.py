@@ -1,0 +1,119 @@
+"""``micromouse train``: train a masked-PPO maze policy (needs the ``rl`` extra).
+
+With MAZE files it trains on those (the seed's setting: one explored contest maze);
+otherwise on a generated set (``--maze-set``) with a curriculum, evaluating on a held-apart
+generated set (``--eval-set``) or on ``--eval-maze`` files. Writes into ``--out``: the best
+policy (``policy.pt`` + ``policy.json``), the last one, the optimizer state for
+``--resume``, ``log.csv``, ``metrics.json``, ``curve.png`` (success, time ratio, entropy,
+value loss against steps) and TensorBoard scalars when tensorboard is installed. Every
+training option is a flag below (defaults: planner.rl.ppo.Args).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+from micromouse.exit_codes import EXIT_OK
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+
+_SHARED = {"timing", "profile", "reproduce", "tensorboard"}
+
+
+def _ppo_fields() -> list[dataclasses.Field]:
+    # planner.rl.ppo imports torch only inside train(): its Args is light.
+    from planner.rl.ppo import Args
+    return [f for f in dataclasses.fields(Args) if f.name not in _SHARED]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("train", help="train a maze policy with masked PPO (rl extra)",
+                            description=__doc__)
+    parser.add_argument("mazes", metavar="MAZE", nargs="*",
+                        help="train on these maze files instead of a generated set")
+    parser.add_argument("--eval-maze", metavar="MAZE", action="append", default=[],
+                        help="evaluate on this maze file (repeatable) instead of --eval-set")
+    add_timing_argument(parser, default="classic", purpose="the sim's timing and the reward")
+    add_profile_argument(parser, default="pivot", purpose="only pivot is supported by the sim")
+    parser.add_argument("--no-tensorboard", action="store_true", help="do not write TensorBoard scalars")
+    for f in _ppo_fields():
+        flag = "--" + f.name.replace("_", "-")
+        kind = type(f.default)
+        if kind is bool:
+            parser.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes"), default=f.default,
+                                metavar="BOOL", help=f"(default: {f.default})")
+        else:
+            parser.add_argument(flag, type=kind, default=f.default, metavar=f.name.upper().split("_")[0],
+                                help=f"(default: {f.default!r})")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def _reproduce(argv: list[str]) -> str:
+    import shlex
+    return "micromouse " + " ".join(shlex.quote(a) for a in argv)
+
+
+def run(args: argparse.Namespace) -> int:
+    from micromouse.inputs import load_maze
+    from micromouse.output import print_json
+    from planner.rl.ppo import Args, train
+
+    values = {f.name: getattr(args, f.name) for f in _ppo_fields()}
+    config = Args(**values, timing=args.timing, profile=args.profile,
+                  tensorboard=not args.no_tensorboard, reproduce=_reproduce(sys.argv[1:]))
+    mazes = [load_maze(p) for p in args.mazes] or None
+    eval_mazes = [load_maze(p) for p in args.eval_maze] or None
+    tty = sys.stderr.isatty()
+
+    def show(row: dict) -> None:
+        done = min(1.0, row["step"] / max(row["total_steps"], 1))
+        bar = "#" * int(30 * done) + "." * (30 - int(30 * done))
+        text = (f"train [{bar}] {row['step']}/{row['total_steps']} steps, eval success "
+                f"{100 * (row['eval_success_rate'] or 0):.0f}%, mean time "
+                f"{row['eval_mean_time_s'] or float('nan'):.3f} s, ratio to fastest "
+                f"{row['eval_median_ratio_fastest'] or float('nan'):.3f}")
+        sys.stderr.write(("\r" + text) if tty else (text + "\n"))
+        sys.stderr.flush()
+
+    result = train(config, mazes=mazes, eval_mazes=eval_mazes, on_progress=None if args.json else show)
+    if tty and not args.json:
+        sys.stderr.write("\n")
+    curve = _curve(result.history, config.out)
+    if args.json:
+        print_json({"policy": result.checkpoint, "curve": curve, "metrics": result.metrics})
+    else:
+        m = result.metrics
+        print(f"best policy: {result.checkpoint}")
+        print(f"steps: {m.get('step')}, {m.get('steps_per_s', 0):.0f} steps/s, "
+              f"{m.get('minutes', 0):.1f} min")
+        print(f"last eval: success {m.get('eval_success_rate')}, median ratio to fastest "
+              f"{m.get('eval_median_ratio_fastest')}, gap closed {m.get('eval_gap_closed')}")
+        if curve:
+            print(f"learning curve: {curve}")
+    return EXIT_OK
+
+
+def _curve(history: list[dict], out: str) -> str:
+    """The learning-curve PNG (success, time ratio, entropy, value loss against steps)."""
+    if not history:
+        return ""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+
+    steps = [r["step"] for r in history]
+    fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+    for ax, key, label in zip(axes, ("eval_success_rate", "eval_median_ratio_fastest", "entropy", "value_loss"),
+                              ("eval success", "median time / fastest", "entropy", "value loss")):
+        ax.plot(steps, [float("nan") if r[key] is None else r[key] for r in history])
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("steps")
+    fig.tight_layout()
+    path = Path(out) / "curve.png"
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return str(path)

@@ -1,0 +1,63 @@
+"""``plan_rl``: a route from a trained policy, in the plan facade's terms.
+
+The policy is rolled out greedily (its most likely valid action at each step) on the known
+maze; the program is the policy's own commands, timed by the same
+:func:`planner.fastest.time_program` as every planner. ``planner.plan`` can offer it as
+``--planner rl``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from planner.errors import NoRouteError, PlannerError
+from planner.fastest import time_program
+from planner.maze import Maze
+from planner.plan import PlanOutcome
+from planner.route import Route
+
+
+class PolicyError(PlannerError, ValueError):
+    """A policy that cannot be used: missing or unreadable file, wrong maze size or profile."""
+
+
+def load_agent(policy: str | Path) -> tuple[object, object]:
+    """(NetworkAgent, PolicyMeta) for a shipped policy name or a .pt/.json path."""
+    from planner.rl.evaluate import NetworkAgent
+    from planner.rl.policy import load_policy, policy_path
+    path = policy_path(policy)
+    try:
+        network, meta = load_policy(policy)
+    except FileNotFoundError:
+        raise PolicyError(f"policy {policy!r}: no such shipped policy or file ({path})") from None
+    except (OSError, ValueError, KeyError, RuntimeError) as error:
+        raise PolicyError(f"policy {policy!r}: cannot load {path}: {error}") from None
+    return NetworkAgent(network), meta
+
+
+def plan_rl(maze: Maze, policy: str | Path = "general", *, timing: str | None = None,
+            profile: str | None = None, max_steps: int = 256) -> PlanOutcome:
+    """Roll ``policy`` out on ``maze``: a :class:`PlanOutcome` with planner ``"rl"``, the
+    policy's program timed under ``timing`` (default: the policy's own preset). Raises
+    :class:`NoRouteError` when the policy does not reach the goal within ``max_steps``
+    commands, :class:`PolicyError` for a policy that does not fit the maze."""
+    from planner.rl.evaluate import rollout
+    from planner.timing import load_timing
+
+    agent, meta = load_agent(policy)
+    profile = profile or meta.profile  # type: ignore[attr-defined]
+    if profile != "pivot":
+        raise PolicyError(f"the RL policies run the pivot profile only, not {profile!r}")
+    size = (meta.width, meta.height)  # type: ignore[attr-defined]
+    if maze.size != size:
+        raise PolicyError(f"policy {policy!r} was trained for {size[0]}x{size[1]} mazes, "
+                          f"not {maze.width}x{maze.height}")
+    timing = timing or meta.timing  # type: ignore[attr-defined]
+    model = load_timing(timing)
+    known = maze.known()
+    run = rollout(agent, [known], model, max_steps=max_steps)[0]  # type: ignore[arg-type]
+    if not run.success:
+        raise NoRouteError(f"policy {policy!r} did not reach the goal within {max_steps} commands")
+    timed = time_program(run.program, model)
+    return PlanOutcome("rl", Route(run.cells, known.start_heading), timed.program, timed.time_s,
+                       timed.breakdown, timing, profile)
