@@ -20,9 +20,14 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
 from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+
+if TYPE_CHECKING:
+    from planner.maze import Maze
+    from planner.timing import TimingModel
 
 REFERENCE_AGENTS = ("random", "bfs-greedy", "oracle")
 
@@ -35,8 +40,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("mazes", metavar="MAZE", nargs="+", help="maze files")
     add_timing_argument(parser, purpose="default: the policy's own (classic for reference agents)")
     add_profile_argument(parser, purpose="only pivot is supported by the sim")
-    parser.add_argument("--max-steps", type=int, default=256, metavar="N",
-                        help="commands before an episode is cut off (default: 256)")
+    parser.add_argument("--max-steps", type=int, default=1024, metavar="N",
+                        help="commands before an episode is cut off (default: 1024)")
+    parser.add_argument("--iterations", type=int, metavar="N",
+                        help="value-iteration backups of a network policy (default: its own)")
     parser.add_argument("--png", metavar="FILE", help="draw the first maze's routes to this .png")
     add_json_argument(parser)
     parser.set_defaults(func=run)
@@ -46,16 +53,18 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import load_maze
     from micromouse.output import print_json, progress
     from planner.errors import PlannerError
-    from planner.rl.evaluate import BfsGreedyAgent, OracleAgent, RandomAgent, evaluate_agent, reference_times
+    from planner.rl.evaluate import (Agent, BfsGreedyAgent, OracleAgent, RandomAgent, evaluate_agent,
+                                     reference_times)
     from planner.rl.plan import PolicyError, load_agent
     from planner.timing import load_timing
 
     if args.policy in REFERENCE_AGENTS:
         timing, profile, size = args.timing or "classic", args.profile or "pivot", None
     else:
-        agent, meta = load_agent(args.policy)
-        timing, profile = args.timing or meta.timing, args.profile or meta.profile  # type: ignore[attr-defined]
-        size = (meta.width, meta.height)  # type: ignore[attr-defined]
+        loaded, meta = load_agent(args.policy, args.iterations)
+        agent: Agent = loaded
+        timing, profile = args.timing or meta.timing, args.profile or meta.profile
+        size = (meta.width, meta.height)
     if profile != "pivot":
         raise PolicyError(f"the RL sim runs the pivot profile only, not {profile!r}")
     model = load_timing(timing)
@@ -128,13 +137,13 @@ def _table(policy: str, timing: str, profile: str, rows: list[dict], s: dict) ->
           f"gap closed {pct(s['gap_closed'])}, within 1% {pct(s['within_1pct'])}")
 
 
-def _picture(path: str, maze: object, row: dict, model: object, profile: str) -> None:
+def _picture(path: str, maze: "Maze", row: dict, model: "TimingModel", profile: str) -> None:
     from micromouse.render import write_png
     from planner.fastest import fastest_on_route, plan_fastest
     from planner.route import Route
     from planner.search import bfs
 
-    routes = [("policy", Route(tuple(tuple(c) for c in row["route"]), maze.start_heading)),  # type: ignore[attr-defined]
-              ("fastest", plan_fastest(maze, model, profile).route),  # type: ignore[arg-type]
-              ("bfs", fastest_on_route(maze, bfs(maze), model, profile).route)]  # type: ignore[arg-type]
-    write_png(maze, path, routes, title=os.path.basename(path))  # type: ignore[arg-type]
+    routes = [("policy", Route(tuple(tuple(c) for c in row["route"]), maze.start_heading)),
+              ("fastest", plan_fastest(maze, model, profile).route),
+              ("bfs", fastest_on_route(maze, bfs(maze), model, profile).route)]
+    write_png(maze, path, routes, title=os.path.basename(path))

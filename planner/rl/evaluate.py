@@ -139,7 +139,7 @@ class NetworkAgent:
         return q.argmax(dim=1).numpy()
 
 
-def rollout(agent: Agent, mazes: Sequence[Maze], model: TimingModel, *, max_steps: int = 256,
+def rollout(agent: Agent, mazes: Sequence[Maze], model: TimingModel, *, max_steps: int = 1024,
             pool: MazePool | None = None) -> list[Rollout]:
     """One greedy episode per maze, all mazes stepped together."""
     pool = pool or MazePool.of(mazes)
@@ -186,7 +186,7 @@ def reference_times(maze: Maze, model: TimingModel, profile: str = "pivot") -> t
 
 
 def evaluate_agent(agent: Agent, mazes: Sequence[Maze], names: Sequence[str], model: TimingModel, *,
-                   profile: str = "pivot", max_steps: int = 256,
+                   profile: str = "pivot", max_steps: int = 1024,
                    references: Sequence[tuple[float | None, float | None]] | None = None) -> dict[str, Any]:
     """``{"mazes": [...], "summary": {...}}`` (names as in the module docstring)."""
     if profile != "pivot":

@@ -70,8 +70,8 @@ class MazeEnv(gym.Env[np.ndarray, np.int64]):
             sim = self.sim
             sim.steps += 1
             truncated = bool(sim.steps[0] >= self.max_steps)
-            info = {"action_mask": mask, "invalid_action": True, "time_s": float(sim.elapsed[0])}
-            return self._obs(), -self.invalid_penalty, False, truncated, info
+            invalid = {"action_mask": mask, "invalid_action": True, "time_s": float(sim.elapsed[0])}
+            return self._obs(), -self.invalid_penalty, False, truncated, invalid
         result = self.sim.step(np.array([a]))
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         info: dict[str, Any] = {"dt": float(result.dt[0]), "time_s": float(result.final_time[0])}

@@ -9,25 +9,29 @@ maze; the program is the policy's own commands, timed by the same
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from planner.errors import NoRouteError, PlannerError
 from planner.fastest import time_program
 from planner.maze import Maze
 from planner.plan import PlanOutcome
 from planner.route import Route
+from planner.rl.evaluate import NetworkAgent
+
+if TYPE_CHECKING:
+    from planner.rl.policy import PolicyMeta
 
 
 class PolicyError(PlannerError, ValueError):
     """A policy that cannot be used: missing or unreadable file, wrong maze size or profile."""
 
 
-def load_agent(policy: str | Path) -> tuple[object, object]:
+def load_agent(policy: str | Path, iterations: int | None = None) -> tuple[NetworkAgent, "PolicyMeta"]:
     """(NetworkAgent, PolicyMeta) for a shipped policy name or a .pt/.json path."""
-    from planner.rl.evaluate import NetworkAgent
     from planner.rl.policy import load_policy, policy_path
     path = policy_path(policy)
     try:
-        network, meta = load_policy(policy)
+        network, meta = load_policy(policy, iterations)
     except FileNotFoundError:
         raise PolicyError(f"policy {policy!r}: no such shipped policy or file ({path})") from None
     except (OSError, ValueError, KeyError, RuntimeError) as error:
@@ -36,7 +40,7 @@ def load_agent(policy: str | Path) -> tuple[object, object]:
 
 
 def plan_rl(maze: Maze, policy: str | Path = "general", *, timing: str | None = None,
-            profile: str | None = None, max_steps: int = 256) -> PlanOutcome:
+            profile: str | None = None, max_steps: int = 1024) -> PlanOutcome:
     """Roll ``policy`` out on ``maze``: a :class:`PlanOutcome` with planner ``"rl"``, the
     policy's program timed under ``timing`` (default: the policy's own preset). Raises
     :class:`NoRouteError` when the policy does not reach the goal within ``max_steps``
@@ -45,17 +49,17 @@ def plan_rl(maze: Maze, policy: str | Path = "general", *, timing: str | None = 
     from planner.timing import load_timing
 
     agent, meta = load_agent(policy)
-    profile = profile or meta.profile  # type: ignore[attr-defined]
+    profile = profile or meta.profile
     if profile != "pivot":
         raise PolicyError(f"the RL policies run the pivot profile only, not {profile!r}")
-    size = (meta.width, meta.height)  # type: ignore[attr-defined]
+    size = (meta.width, meta.height)
     if maze.size != size:
         raise PolicyError(f"policy {policy!r} was trained for {size[0]}x{size[1]} mazes, "
                           f"not {maze.width}x{maze.height}")
-    timing = timing or meta.timing  # type: ignore[attr-defined]
+    timing = timing or meta.timing
     model = load_timing(timing)
     known = maze.known()
-    run = rollout(agent, [known], model, max_steps=max_steps)[0]  # type: ignore[arg-type]
+    run = rollout(agent, [known], model, max_steps=max_steps)[0]
     if not run.success:
         raise NoRouteError(f"policy {policy!r} did not reach the goal within {max_steps} commands")
     timed = time_program(run.program, model)

@@ -101,6 +101,8 @@ class MazePolicy(nn.Module):
                         cx, cy = x + dx[h] * j, y + dy[h] * j
                         if 0 <= cx < width and 0 <= cy < height:
                             ahead[h, y * width + x, j] = cy * width + cx
+        self.ahead: torch.Tensor
+        self.turn_quarters: torch.Tensor
         self.register_buffer("ahead", ahead, persistent=False)
         self.register_buffer("turn_quarters", torch.as_tensor(TURN_QUARTERS), persistent=False)
 
@@ -233,10 +235,12 @@ class PolicyMeta:
                    str(data.get("reproduce", "")), dict(data.get("training") or {}))
 
 
-def build_policy(meta: PolicyMeta) -> MazePolicy:
+def build_policy(meta: PolicyMeta, iterations: int | None = None) -> MazePolicy:
+    """The network ``meta`` describes (``iterations`` overrides its backups: the weights do
+    not depend on their number, and more backups see farther)."""
     arch = meta.architecture
     return MazePolicy(meta.width, meta.height, len(meta.actions),
-                      iterations=int(arch.get("iterations", 64)),
+                      iterations=iterations or int(arch.get("iterations", 64)),
                       grad_iterations=int(arch.get("grad_iterations", 4)))
 
 
@@ -260,11 +264,11 @@ def policy_path(name_or_path: str | Path) -> Path:
     return Path(text).with_suffix(".pt")
 
 
-def load_policy(name_or_path: str | Path) -> tuple[MazePolicy, PolicyMeta]:
+def load_policy(name_or_path: str | Path, iterations: int | None = None) -> tuple[MazePolicy, PolicyMeta]:
     """Load a policy (state dict with ``weights_only=True``) and its metadata."""
     path = policy_path(name_or_path)
     meta = PolicyMeta.from_json(json.loads(path.with_suffix(".json").read_text(encoding="utf-8")))
-    policy = build_policy(meta)
+    policy = build_policy(meta, iterations)
     policy.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
     policy.eval()
     return policy, meta

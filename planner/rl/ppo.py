@@ -75,6 +75,7 @@ class Args:
     threads: int = 1
     resume: str = ""
     max_minutes: float = 0.0
+    max_updates: int = 0
     tensorboard: bool = True
     reproduce: str = ""
 
@@ -178,7 +179,7 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
         return (policy.value_scale * v + policy.value_bias).detach().numpy()
 
     history: list[dict[str, Any]] = []
-    best_score: tuple[float, float] | None = None
+    best_score: tuple[float, float, float, float, float] | None = None
     best_path = ""
     evals_since_best = 0
     stats: dict[str, float] = {}
@@ -189,8 +190,14 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
     log: csv.DictWriter | None = None
     total_updates = max(1, args.total_steps // (n_envs * n_steps))
 
+    def out_of_budget() -> bool:
+        """Stopped early by wall time or by ``max_updates`` (the schedule, e.g. the
+        curriculum, still runs on ``total_steps``, so a stopped run can be replayed)."""
+        return bool((args.max_minutes and time.monotonic() - started > 60 * args.max_minutes)
+                    or (args.max_updates and update >= args.max_updates))
+
     while update < total_updates:
-        if args.max_minutes and time.monotonic() - started > 60 * args.max_minutes:
+        if out_of_budget():
             break
         update += 1
         if curriculum is not None:
@@ -284,8 +291,7 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
                  "approx_kl": float(np.mean(kls)), "clipfrac": float(np.mean(clipfracs)),
                  "explained_variance": float(explained)}
         # ---------------------------------------------------------------- evaluate / log
-        last_update = update >= total_updates or (
-            args.max_minutes and time.monotonic() - started > 60 * args.max_minutes)
+        last_update = update >= total_updates or out_of_budget()
         if update % args.eval_every == 0 or last_update:
             summary = evaluate_agent(NetworkAgent(policy), held, held_names, model, profile=args.profile,
                                      max_steps=args.max_steps, references=held_refs)["summary"]
@@ -311,7 +317,8 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
                     if isinstance(v, (int, float)) and v is not None and k != "step":
                         writer.add_scalar(k, v, global_step)
             score = (summary["success_rate"] or 0.0, -(summary["median_ratio_fastest"] or math.inf),
-                     summary["gap_closed"] or -math.inf)
+                     summary["gap_closed"] or -math.inf, summary["within_1pct"] or 0.0,
+                     -(summary["mean_time_s"] or math.inf))
             save_policy(policy, meta, out / "last.pt")
             torch.save({"optimizer": optimizer.state_dict(), "global_step": global_step, "update": update},
                        out / "train_state.pt")
