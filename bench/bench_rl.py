@@ -3,7 +3,8 @@
 Sim: steps per second of ``BatchSim.step`` plus ``action_mask`` (what a rollout needs per
 step; the flat observation is built separately) on 16x16 contest braids at B = 1, 256 and
 4096, with random valid actions drawn outside the timed region; the median of ``--repeats``
-one-second windows. Target: at least 1 million steps/s per core at B = 4096 (run with one
+one-second windows, per wall second and per CPU second of the process (the per-core
+figure on a shared machine). Target: at least 1 million steps/s per core at B = 4096 (run with one
 thread: OMP/MKL threads do not matter to numpy's elementwise work).
 
 Training: environment steps per second of masked PPO (``planner.rl.ppo.train``) on 200
@@ -34,23 +35,26 @@ from planner.rl.sim import BatchSim, MazePool, action_table, action_times  # noq
 from planner.timing import load_timing  # noqa: E402
 
 
-def sim_rate(batch: int, pool: MazePool, times: np.ndarray, window_s: float) -> float:
+def sim_rate(batch: int, pool: MazePool, times: np.ndarray, window_s: float) -> tuple[float, float]:
+    """(steps per wall second, steps per CPU second of this process): on a shared machine
+    the second is the per-core figure."""
     sim = BatchSim(pool, times, batch, seed=1)
     rng = np.random.default_rng(0)
     noise = rng.random((64, batch, times.shape[0]))
-    steps, elapsed, i = 0, 0.0, 0
+    steps, elapsed, cpu, i = 0, 0.0, 0.0, 0
     while elapsed < window_s:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         mask = sim.action_mask()
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         actions = np.argmax(noise[i % 64] * mask, axis=1)  # the agent: not timed
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         sim.step(actions)
-        t3 = time.perf_counter()
+        t3, c3 = time.perf_counter(), time.process_time()
         elapsed += (t1 - t0) + (t3 - t2)
+        cpu += (c1 - c0) + (c3 - c2)
         steps += batch
         i += 1
-    return steps / elapsed
+    return steps / elapsed, steps / max(cpu, 1e-9)
 
 
 def main() -> None:
@@ -67,16 +71,18 @@ def main() -> None:
     results: dict[str, float] = {}
     for batch in (1, 256, 4096):
         rates = [sim_rate(batch, pool, times, args.window) for _ in range(args.repeats)]
-        results[f"sim_steps_per_s_B{batch}"] = statistics.median(rates)
+        results[f"sim_steps_per_s_B{batch}"] = statistics.median(r[0] for r in rates)
+        results[f"sim_steps_per_cpu_s_B{batch}"] = statistics.median(r[1] for r in rates)
 
     from planner.rl.ppo import Args, train
     with tempfile.TemporaryDirectory() as out:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = train(Args(out=out, maze_set="braid@16x16*100+partial-braid:0.5@16x16*100",
                             disagree_share=0.0, eval_set="braid@16x16*10", total_steps=args.train_steps,
                             eval_every=10 ** 9, tensorboard=False))
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     results["train_steps_per_s"] = result.metrics["steps_per_s"]
+    results["train_steps_per_cpu_s"] = args.train_steps / cpu
     results["train_wall_s"] = wall
     if args.json:
         print(json.dumps(results, indent=1))

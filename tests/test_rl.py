@@ -260,8 +260,20 @@ def test_planner_imports_stay_light():
     assert out.stdout.strip() == "[]"
 
 
+class CliResult:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
 def cli(*argv):
-    return subprocess.run([sys.executable, "-m", "micromouse", *argv], capture_output=True, text=True, cwd=ROOT)
+    """Run the CLI in this process (torch is imported once for the whole test run)."""
+    import contextlib
+    import io
+    from micromouse.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(argv))
+    return CliResult(code, out.getvalue(), err.getvalue())
 
 
 def test_cli_evaluate_json_names(tmp_path):

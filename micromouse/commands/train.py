@@ -50,9 +50,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _reproduce(argv: list[str]) -> str:
+def _reproduce(args: argparse.Namespace) -> str:
+    """The command line that repeats this training: every option that differs from its default."""
     import shlex
-    return "micromouse " + " ".join(shlex.quote(a) for a in argv)
+    from planner.rl.ppo import Args
+    defaults = Args()
+    words = ["micromouse", "train", *args.mazes]
+    for path in args.eval_maze:
+        words += ["--eval-maze", path]
+    if args.timing != "classic":
+        words += ["--timing", args.timing]
+    if args.no_tensorboard:
+        words.append("--no-tensorboard")
+    for f in _ppo_fields():
+        value = getattr(args, f.name)
+        if value != getattr(defaults, f.name):
+            words += ["--" + f.name.replace("_", "-"), str(value)]
+    return " ".join(shlex.quote(w) for w in words)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
 
     values = {f.name: getattr(args, f.name) for f in _ppo_fields()}
     config = Args(**values, timing=args.timing, profile=args.profile,
-                  tensorboard=not args.no_tensorboard, reproduce=_reproduce(sys.argv[1:]))
+                  tensorboard=not args.no_tensorboard, reproduce=_reproduce(args))
     mazes = [load_maze(p) for p in args.mazes] or None
     eval_mazes = [load_maze(p) for p in args.eval_maze] or None
     tty = sys.stderr.isatty()

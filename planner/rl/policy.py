@@ -264,8 +264,13 @@ def policy_path(name_or_path: str | Path) -> Path:
     return Path(text).with_suffix(".pt")
 
 
-def load_policy(name_or_path: str | Path, iterations: int | None = None) -> tuple[MazePolicy, PolicyMeta]:
-    """Load a policy (state dict with ``weights_only=True``) and its metadata."""
+def load_policy(name_or_path: str | Path, iterations: int | None = None, *,
+                threads: int | None = 1) -> tuple[MazePolicy, PolicyMeta]:
+    """Load a policy (state dict with ``weights_only=True``) and its metadata. Sets torch
+    to ``threads`` threads (1: two threads on a shared 2-core machine are ~10x slower;
+    ``None`` leaves torch's setting alone)."""
+    if threads is not None:
+        torch.set_num_threads(threads)
     path = policy_path(name_or_path)
     meta = PolicyMeta.from_json(json.loads(path.with_suffix(".json").read_text(encoding="utf-8")))
     policy = build_policy(meta, iterations)
