@@ -14,6 +14,11 @@ PROFILES = tuple(_PLANNER_PROFILES)  # the names; planner.profiles is import-lig
 TIMING_PRESETS = "stuart, kerikun-halfsize, classic"
 
 
+def plain(doc: str | None) -> str | None:
+    """A docstring as help text: reST literals (``x``) shown as plain x."""
+    return None if doc is None else doc.replace("``", "")
+
+
 def add_json_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object on stdout (errors too, as {\"error\": ...})")
@@ -47,5 +52,5 @@ def add_port_arguments(parser: argparse.ArgumentParser, *, required: bool = True
     parser.add_argument("--port", metavar="PORT", required=required,
                         help="serial device (/dev/ttyUSB0, COM3), a pyserial URL "
                              "(socket://host:port) or emu://?maze=FILE for the emulator")
-    parser.add_argument("--baud", type=int, default=115200, metavar="RATE",
-                        help="line rate in baud (default: 115200)")
+    parser.add_argument("--baud", type=int, default=None, metavar="RATE",
+                        help="line rate in baud (default: 115200; for emu:// the emulator's own)")
