@@ -1,16 +1,16 @@
-"""``micromouse evaluate POLICY MAZE...``: a policy against BFS and the fastest planner.
+"""micromouse evaluate POLICY MAZE...: a policy against BFS and the fastest planner.
 
-POLICY is a shipped policy name (``general``), a policy file (``.pt`` with its ``.json``
-beside it), or a reference agent: ``random`` (a random valid action), ``bfs-greedy``
-(follows BFS distances greedily: the floor) or ``oracle`` (exact value iteration: the
+POLICY is a shipped policy name (general), a policy file (.pt with its .json
+beside it), or a reference agent: random (a random valid action), bfs-greedy
+(follows BFS distances greedily: the floor) or oracle (exact value iteration: the
 planner's answer, an upper reference). Every policy runs on the same timing model as the
-planners: the policy's own unless ``--timing``/``--profile`` say otherwise.
+planners: the policy's own unless --timing/--profile say otherwise.
 
 Per maze: success, the policy's time, the fastest route's, the BFS route's (run as fast as
 the profile allows), moves and turns; then the success rate, the median time ratio to the
-fastest and to the BFS route, ``gap_closed`` = sum(t_bfs - t_policy) / sum(t_bfs - t_fastest)
+fastest and to the BFS route, gap_closed = sum(t_bfs - t_policy) / sum(t_bfs - t_fastest)
 over the mazes where BFS is slower (a failure counts as t_bfs), and the share within 1% of
-the fastest time. ``--json`` prints ``{"mazes": [...], "summary": {...}}``. ``--png FILE``
+the fastest time. --json prints {"mazes": [...], "summary": {...}}. --png FILE
 draws the first maze with the policy's, the fastest and the BFS routes. Exit status 1 when
 the policy fails on a maze, 2 when a file cannot be read.
 """

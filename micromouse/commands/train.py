@@ -1,10 +1,10 @@
-"""``micromouse train``: train a masked-PPO maze policy (needs the ``rl`` extra).
+"""micromouse train: train a masked-PPO maze policy (needs the rl extra).
 
 With MAZE files it trains on those (the seed's setting: one explored contest maze);
-otherwise on a generated set (``--maze-set``) with a curriculum, evaluating on a held-apart
-generated set (``--eval-set``) or on ``--eval-maze`` files. Writes into ``--out``: the best
-policy (``policy.pt`` + ``policy.json``), the last one, the optimizer state for
-``--resume``, ``log.csv``, ``metrics.json``, ``curve.png`` (success, time ratio, entropy,
+otherwise on a generated set (--maze-set) with a curriculum, evaluating on a held-apart
+generated set (--eval-set) or on --eval-maze files. Writes into --out: the best
+policy (policy.pt + policy.json), the last one, the optimizer state for
+--resume, log.csv, metrics.json, curve.png (success, time ratio, entropy,
 value loss against steps) and TensorBoard scalars when tensorboard is installed. Every
 training option is a flag below (defaults: planner.rl.ppo.Args).
 """
@@ -19,6 +19,35 @@ from micromouse.exit_codes import EXIT_OK
 from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
 
 _SHARED = {"timing", "profile", "reproduce", "tensorboard"}
+
+_HELP = {
+    "out": "folder for checkpoints, log.csv, metrics.json, curve.png",
+    "seed": "seed of the maze set, the sim and torch",
+    "maze_set": "generated training set: kind[:fraction]@WxH*count parts joined by +",
+    "disagree_share": "share of each part redrawn until the fastest route beats the BFS route",
+    "eval_set": "generated held-apart evaluation set (same syntax as --maze-set)",
+    "eval_seed": "first seed of the evaluation set",
+    "curriculum": "sample the easiest mazes first, widening to the whole set",
+    "timing_spread": "domain randomisation: scale accelerations, speeds, pivot times by 1 +- this",
+    "total_steps": "environment steps to train for",
+    "num_envs": "mazes stepped together", "num_steps": "steps per env per rollout",
+    "max_steps": "commands before an episode is truncated",
+    "learning_rate": "Adam learning rate", "gamma": "discount", "gae_lambda": "GAE lambda",
+    "update_epochs": "passes over each rollout", "minibatch_mazes": "mazes per minibatch",
+    "clip_coef": "PPO clip range", "ent_coef": "entropy bonus (over valid actions)",
+    "vf_coef": "value loss weight", "max_grad_norm": "gradient norm clip",
+    "iterations": "value-iteration backups in the network",
+    "grad_iterations": "backups the gradient flows through",
+    "goal_reward": "reward on reaching the goal", "time_weight": "reward per second: minus this",
+    "turn_cost": "penalty per pivot", "progress_weight": "reward per BFS cell gained (at most 2)",
+    "stall": "penalty for a pivot right after a pivot",
+    "wrong_way": "penalty for ending farther from the goal",
+    "eval_every": "updates between evaluations and checkpoints",
+    "patience": "stop after this many evaluations without improvement (0: never)",
+    "threads": "torch threads", "resume": "folder of a run to continue",
+    "max_minutes": "stop after this much wall time (0: no limit)",
+    "max_updates": "stop after this many updates, keeping the schedule of --total-steps",
+}
 
 
 def _ppo_fields() -> list[dataclasses.Field]:
@@ -42,10 +71,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         kind = type(f.default)
         if kind is bool:
             parser.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes"), default=f.default,
-                                metavar="BOOL", help=f"(default: {f.default})")
+                                metavar="BOOL", help=f"{_HELP.get(f.name, f.name)} (default: {f.default})")
         else:
-            parser.add_argument(flag, type=kind, default=f.default, metavar=f.name.upper().split("_")[0],
-                                help=f"(default: {f.default!r})")
+            metavar = {int: "N", float: "X"}.get(kind, "TEXT")
+            parser.add_argument(flag, type=kind, default=f.default, metavar=metavar,
+                                help=f"{_HELP.get(f.name, f.name)} (default: {f.default!r})")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 
