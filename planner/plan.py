@@ -15,7 +15,7 @@ from planner.errors import NoRouteError, PlanOptionError
 from planner.maze import Maze
 from planner.route import Route
 
-PLANNERS = ("bfs", "dijkstra", "fastest")
+PLANNERS = ("bfs", "dijkstra", "fastest", "rl")
 DEFAULT_TIMING = "stuart"
 DEFAULT_PROFILE = "pivot"
 DEFAULT_TURN_COST = 1.0
@@ -74,13 +74,15 @@ class PlanOutcome:
 
 
 def check_options(planner: str, *, timing: str | None, profile: str | None,
-                  turn_cost: float | None) -> None:
+                  turn_cost: float | None, policy: str | None = None) -> None:
     """Refuse a combination where ``planner`` would ignore an option it was given."""
     if planner not in PLANNERS:
         raise PlanOptionError(f"unknown planner {planner!r}; choose from {', '.join(PLANNERS)}")
     if turn_cost is not None and planner != "dijkstra":
         raise PlanOptionError(f"a turn cost applies to the dijkstra planner only, not {planner}")
-    if profile is not None and timing is None and planner != "fastest":
+    if policy is not None and planner != "rl":
+        raise PlanOptionError(f"a policy applies to the rl planner only, not {planner}")
+    if profile is not None and timing is None and planner not in ("fastest", "rl"):
         raise PlanOptionError(f"a profile changes {planner}'s result only with a timing model: "
                               "give a timing model too")
 
@@ -102,13 +104,18 @@ def no_route_reason(maze: Maze, profile: str | None = None) -> str:
 
 
 def plan(maze: Maze, planner: str, *, timing: str | None = None, profile: str | None = None,
-         turn_cost: float | None = None) -> PlanOutcome:
+         turn_cost: float | None = None, policy: str | None = None) -> PlanOutcome:
     """Run one planner on the known part of ``maze`` (unknown walls count as walls).
 
     With a timing model, ``bfs`` and ``dijkstra`` report their own route run as fast as the
     profile's commands allow, so shortest and fastest are compared on equal commands.
     """
-    check_options(planner, timing=timing, profile=profile, turn_cost=turn_cost)
+    check_options(planner, timing=timing, profile=profile, turn_cost=turn_cost, policy=policy)
+    if planner == "rl":
+        from planner.rl.plan import plan_rl
+
+        # the policy's own words when it fails: it is not a fact about the maze's walls
+        return plan_rl(maze, policy or "general", timing=timing, profile=profile)
     try:
         return _plan(maze, planner, timing=timing, profile=profile, turn_cost=turn_cost)
     except NoRouteError:

@@ -97,3 +97,22 @@ def test_demo_writes_its_picture(tmp_path, capsys):
     assert main(["demo", "--png", str(png)]) == 0
     out = capsys.readouterr().out
     assert "fastest / shortest time: 0.720" in out and png.stat().st_size > 1000
+
+
+def test_plan_rl_rolls_out_the_shipped_policy_and_is_never_faster_than_fastest(tmp_path, capsys):
+    from planner.generate import generate
+
+    path = tmp_path / "m16.txt"
+    save_maze(generate("braid", 16, 16, seed=3, contest=True), path)
+    assert main(["plan", str(path), "--planner", "rl", "--json"]) == 0
+    rl = json.loads(capsys.readouterr().out)
+    assert main(["plan", str(path), "--planner", "fastest", "--timing", rl["timing"], "--json"]) == 0
+    fastest = json.loads(capsys.readouterr().out)
+    assert rl["planner"] == "rl" and rl["profile"] == "pivot"
+    assert rl["route"][0] == [0, 0] and tuple(rl["route"][-1]) in {(7, 7), (7, 8), (8, 7), (8, 8)}
+    assert rl["time_s"] >= fastest["time_s"] - 1e-9
+
+
+def test_plan_policy_needs_the_rl_planner(corridor, capsys):
+    assert main(["plan", str(corridor), "--policy", "general"]) == 2
+    assert "rl planner only" in capsys.readouterr().err

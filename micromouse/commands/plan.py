@@ -1,7 +1,8 @@
 """``micromouse plan MAZE``: the route from start to goal and its program.
 
 --planner bfs gives the fewest moves, dijkstra the cheapest under a per-cell and
-per-quarter-turn cost, fastest the exact minimum of predicted time under a timing model.
+per-quarter-turn cost, fastest the exact minimum of predicted time under a timing model,
+rl the greedy rollout of a trained policy (--policy, default the shipped general policy).
 """
 
 from __future__ import annotations
@@ -17,13 +18,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                             description=plain(__doc__))
     parser.add_argument("maze", metavar="MAZE", help="maze file (text grid, .maz or .num)")
     parser.add_argument("--planner", choices=PLANNERS, default="bfs",
-                        help="bfs (fewest moves), dijkstra (with --turn-cost) or fastest "
-                             "(least predicted time) (default: bfs)")
+                        help="bfs (fewest moves), dijkstra (with --turn-cost), fastest "
+                             "(least predicted time) or rl (a trained policy) (default: bfs)")
     add_timing_argument(parser, purpose="fills time_s; fastest defaults to stuart")
     add_profile_argument(parser, purpose="with bfs or dijkstra and --timing, their route is "
                                          "run as fast as it allows (default: pivot)")
     parser.add_argument("--turn-cost", type=float, default=None, metavar="CELLS",
                         help="dijkstra only: cost of a quarter turn, in cell moves (default: 1)")
+    parser.add_argument("--policy", metavar="NAME|FILE", default=None,
+                        help="rl only: a shipped policy name or a checkpoint (default: general)")
     parser.add_argument("-o", "--output", metavar="FILE",
                         help="also write the program file (for micromouse flash / stream)")
     add_json_argument(parser)
@@ -42,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         output_path(args.output)  # refuse a folder outside this one before any work
     with about_maze(args.maze):
         outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
-                       turn_cost=args.turn_cost)
+                       turn_cost=args.turn_cost, policy=args.policy)
     if args.output:
         from export.program import write_plan_program
         from micromouse.output import write_failed
