@@ -34,3 +34,27 @@ def progress(items: Iterable[T], *, total: int | None = None, label: str = "") -
         sys.stderr.flush()
         yield item
     sys.stderr.write("\n")
+
+
+class StatusLine:
+    """A one-line status on stderr, rewritten in place, only when stderr is a terminal:
+    the progress display of work whose length is not known ahead (a search run)."""
+
+    def __init__(self, label: str = "") -> None:
+        self.label = label
+        self.shown = sys.stderr.isatty()
+        self._width = 0
+
+    def update(self, text: str) -> None:
+        if not self.shown:
+            return
+        line = f"{self.label} {text}".strip()
+        sys.stderr.write("\r" + line.ljust(self._width))
+        sys.stderr.flush()
+        self._width = len(line)
+
+    def close(self) -> None:
+        if self.shown and self._width:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+        self._width = 0

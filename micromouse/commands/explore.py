@@ -1,0 +1,122 @@
+"""``micromouse explore MAZE``: search a maze the mouse does not know.
+
+The maze file is the hidden truth. The mouse starts knowing only the outer boundary and the
+start cell, senses walls as it enters cells (front, left and right by default), searches to
+the goal, keeps exploring until the fastest run on the walls it knows is provably optimal
+(the map with every unknown wall open gives no faster route), and returns to the start.
+Every command is timed by the timing model. Strategies: floodfill (the classic cell-distance
+flood, unknown walls open, re-planned every cell) and fastest (the exact fastest planner on
+the same optimistic map, re-planned when a sensed wall breaks its plan).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
+from micromouse.options import PROFILES, add_json_argument, add_timing_argument
+
+STRATEGIES = ("floodfill", "fastest")
+SEARCH_PROFILES = ("pivot", "smooth")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("explore", help="search an unknown maze, then prove the fast run",
+                            description=__doc__)
+    parser.add_argument("maze", metavar="MAZE", help="maze file taken as the hidden truth")
+    add_search_arguments(parser)
+    parser.add_argument("--png", metavar="FILE",
+                        help="draw the known map, the path searched and the fast run")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def add_search_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options every search command shares (explore, mms)."""
+    parser.add_argument("--strategy", choices=STRATEGIES, default="floodfill",
+                        help="search strategy (default: floodfill)")
+    add_timing_argument(parser, default="classic")
+    parser.add_argument("--profile", choices=SEARCH_PROFILES, default="smooth",
+                        help="commands the mouse searches with: pivot (in-place turns) or smooth "
+                             "(the FS90 search turn, in-place U-turns at dead ends) (default: smooth)")
+    parser.add_argument("--fast-profile", choices=PROFILES, default="diagonal",
+                        help="command set of the fast run the search proves (default: diagonal)")
+    parser.add_argument("--sensors", default="front,left,right", metavar="SIDES",
+                        help="walls sensed on entering a cell, relative to the heading: any of "
+                             "front, left, right, back (default: front,left,right)")
+    parser.add_argument("--max-steps", type=int, default=None, metavar="N",
+                        help="give up after N cell steps (default: 10 per cell of the maze)")
+
+
+def search_setup(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    """The strategy and explorer config the search options describe."""
+    from planner.explore import ExploreConfig, FastestSearch, FloodFill, Sensors
+    from planner.timing import load_timing
+
+    model = load_timing(args.timing)
+    config = ExploreConfig(model, search_profile=args.profile, fast_profile=args.fast_profile,
+                           sensors=Sensors.parse(args.sensors), max_steps=args.max_steps)
+    strategy = FloodFill() if args.strategy == "floodfill" else FastestSearch(model, args.profile)
+    return strategy, config
+
+
+def run(args: argparse.Namespace) -> int:
+    from micromouse.output import StatusLine, print_json
+    from planner.explore.explorer import finish, run_steps
+    from planner.formats import load_maze
+
+    truth = load_maze(args.maze)
+    strategy, config = search_setup(args)
+    status = StatusLine(f"explore {args.strategy}")
+    records = []
+    cells = truth.width * truth.height
+    try:
+        for state, record in run_steps(truth, strategy, config):
+            if record is not None:
+                records.append(record)
+            status.update(f"{state.phase.value:8s} {len(set(state.path))}/{cells} cells, "
+                          f"{state.steps} steps")
+    finally:
+        status.close()
+    result = finish(truth, strategy.name, state, tuple(records), config)
+    if args.png:
+        _draw(result, args.png, args.maze)
+    if args.json:
+        print_json(result.as_json())
+    else:
+        _print(result, args, truth)
+    return EXIT_OK if result.success else EXIT_PROBLEMS
+
+
+def _seconds(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f} s"
+
+
+def _print(result, args: argparse.Namespace, truth) -> None:  # type: ignore[no-untyped-def]
+    state = result.state
+    cells = truth.width * truth.height
+    print(f"{args.maze}: {truth.width}x{truth.height}, strategy {result.strategy}, timing "
+          f"{args.timing}, search {args.profile}, fast run {args.fast_profile}")
+    outcome = "done" if result.success else f"failed: {state.failure}"
+    print(f"  {outcome}; {result.cells_visited} of {cells} cells visited "
+          f"({100 * result.cells_visited / cells:.0f}%), {state.steps} steps, "
+          f"{state.replans} re-plans")
+    print(f"  search (start to goal)      {_seconds(result.search_time_s)}")
+    print(f"  explore (until proven)      {_seconds(result.explore_time_s)}")
+    print(f"  return (to start)           {_seconds(result.return_time_s)}")
+    print(f"  fast run on the known map   {_seconds(result.fast_run_time_s)}")
+    print(f"  fast run, whole maze known  {_seconds(result.optimal_fast_run_time_s)}")
+    if args.png:
+        print(f"wrote {args.png}")
+
+
+def _draw(result, path: str, title: str) -> None:  # type: ignore[no-untyped-def]
+    from micromouse.render import write_png
+    from planner.route import Route
+
+    state = result.state
+    routes = [(f"search path: {state.steps} steps, {result.cells_visited} cells",
+               Route(state.path, state.known.start_heading))]
+    if result.fast_run is not None:
+        routes.append((f"fast run: {result.fast_run.time_s:.2f} s", result.fast_run.route))
+    write_png(state.known, path, routes, title=title)
