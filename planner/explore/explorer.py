@@ -139,11 +139,12 @@ def proof_plan(known: Maze, config: ExploreConfig) -> FollowedPlan | None:
                    config.model, config.fast_profile)
 
 
-def begin(known: Maze, config: ExploreConfig) -> ExploreState:
-    """The state before the first step: the mouse on the start cell, facing its heading,
-    knowing ``known`` (the boundary and the start cell's walls, usually)."""
-    pose = Pose(known.start, known.start_heading)
-    state = ExploreState(known, pose, Phase.SEARCH, proof_plan(known, config), path=(known.start,))
+def begin(known: Maze, config: ExploreConfig, pose: Pose | None = None) -> ExploreState:
+    """The state before the first step: the mouse on the start cell facing its heading (or
+    at ``pose``, searching again after a reset or a crash), knowing ``known`` (the boundary
+    and the start cell's walls, usually)."""
+    pose = pose or Pose(known.start, known.start_heading)
+    state = ExploreState(known, pose, Phase.SEARCH, proof_plan(known, config), path=(pose.cell,))
     return _next_phase(state)
 
 
@@ -189,9 +190,14 @@ def advance(state: ExploreState, decision: Decision, sensed: tuple[tuple[Cell, H
         return fail(state, f"gave up after {state.steps} steps")
     phase_index = RUN_PHASES.index(state.phase)
     if bumped:
+        # The mouse turned to face the step's wall in place, and found it closed.
+        turns = step_commands(state.pose.heading, decision.heading, "pivot")[:-1]
+        commands = list(state.commands)
+        commands[phase_index] = commands[phase_index] + turns
         known, changed = apply_walls(state.known, sensed, overwrite=True)
-        state = dataclasses.replace(state, known=known, memory=None, bumps=state.bumps + 1,
-                                    replans=state.replans + decision.replanned)
+        state = dataclasses.replace(state, known=known, pose=Pose(state.pose.cell, decision.heading),
+                                    memory=None, commands=tuple(commands), bumps=state.bumps + 1,
+                                    steps=state.steps + 1, replans=state.replans + decision.replanned)
     else:
         moves = step_commands(state.pose.heading, decision.heading, config.search_profile)
         cell = state.known.neighbour(state.pose.cell, decision.heading)

@@ -1,0 +1,39 @@
+"""``micromouse mms``: a mouse algorithm for the mackorone/mms simulator.
+
+Set it as the algorithm's run command in mms (e.g. ``micromouse mms --strategy fastest``).
+It talks mms's line protocol on stdin/stdout: searches with the strategy, drawing the walls
+it knows and its cell distances as it goes, keeps exploring until the fast run is provably
+optimal, returns to the start and makes the fast run with mms's moves (45 degree turns and
+half steps give the diagonals). Progress goes to stderr, which mms shows in its log. Exits 0
+once the fast run reached the goal (mms counts only such runs), 1 when there is no route.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from micromouse.commands.explore import add_search_arguments, search_setup
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("mms", help="run as a mackorone/mms mouse algorithm (stdin/stdout)",
+                            description=__doc__)
+    add_search_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from planner.explore.mms import MmsClient
+
+    strategy, config = search_setup(args)
+
+    def send(line: str) -> None:
+        sys.stdout.write(line + "\n")
+        sys.stdout.flush()
+
+    def log(text: str) -> None:
+        print(text, file=sys.stderr, flush=True)
+
+    client = MmsClient(send, sys.stdin.readline, strategy, config, log=log)
+    return client.run()
