@@ -178,5 +178,5 @@ def test_a_crash_in_the_fast_run_is_mapped_and_the_run_made_again():
     assert client.run() == 0
     assert any("crash in the fast run" in line for line in logs)
     assert fake.crashes == 1 and "getStat total-distance" in fake.history
-    assert (0, 3, "n") in fake.walls_drawn
+    assert {(0, 3, "n"), (0, 4, "s")} & fake.walls_drawn  # either side names the wall
     assert fake.cell in truth.goals and fake.unanswered == []
