@@ -1,0 +1,186 @@
+"""Benchmark the search run (issue 14) over the contest corpus, per strategy.
+
+Every readable 16x16 maze in ../shared/mazes (once per wall layout; ``--size 32`` for the
+32x32 ones), searched from the start knowing only the boundary and the start cell, with
+each strategy (floodfill, fastest). Per strategy: runs that finished (goal reached, fast run
+proven, back at the start), the median and worst search time (start to goal), explore time
+(until the fast run is proven), return time, cells visited; the fast run on the final known
+map against the fast run with the whole maze known (equal by the stopping rule: the ratio
+checks it), and the fast run one could make on the map known on first reaching the goal
+(what the explore phase buys); the planner's time per cell (strategy decision plus proof
+upkeep; the median, 95th percentile and max over every step of every run).
+
+Not a timed test: run it by hand (it takes minutes), report medians.
+
+    .venv/bin/python bench/bench_explore.py                       # 16x16, classic timing
+    .venv/bin/python bench/bench_explore.py --size 32 --timing kerikun-halfsize
+    .venv/bin/python bench/bench_explore.py --limit 20 --jobs 2
+
+Writes ``bench/results/explore_<size>.tsv`` (one row per maze and strategy) and
+``bench/results/explore_<size>.md`` (the summary table, with the command that made it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from planner.errors import NoRouteError, PlannerError  # noqa: E402
+from planner.explore import ExploreConfig, FastestSearch, FloodFill, Phase  # noqa: E402
+from planner.explore.explorer import finish, run_steps  # noqa: E402
+from planner.fastest import plan_fastest  # noqa: E402
+from planner.formats import find_maze_files, load_maze  # noqa: E402
+from planner.timing import load_timing  # noqa: E402
+
+CORPUS = ROOT.parent / "shared" / "mazes"
+RESULTS = ROOT / "bench" / "results"
+COLUMNS = ("maze", "strategy", "success", "search_time_s", "explore_time_s", "return_time_s",
+           "cells_visited", "cells", "steps", "replans", "fast_run_time_s",
+           "optimal_fast_run_time_s", "fast_run_at_goal_s", "planner_median_ms",
+           "planner_max_ms", "wall_s")
+
+
+def corpus_mazes(size: int) -> list[tuple[str, object]]:
+    """(name, maze) for every readable ``size`` x ``size`` corpus maze, once per layout."""
+    seen = set()
+    found = []
+    for path in find_maze_files(CORPUS):
+        try:
+            maze = load_maze(path).known()
+        except (PlannerError, OSError):
+            continue
+        if maze.size != (size, size):
+            continue
+        key = (maze.horizontal, maze.vertical, maze.start, maze.goals)
+        if key in seen:
+            continue
+        seen.add(key)
+        found.append((str(path.relative_to(CORPUS)), maze))
+    return found
+
+
+def run_one(job: tuple[str, object, str, str, str, str]) -> dict[str, object]:
+    name, truth, strategy_name, timing, search_profile, fast_profile = job
+    model = load_timing(timing)
+    config = ExploreConfig(model, search_profile=search_profile, fast_profile=fast_profile)
+    strategy = FloodFill() if strategy_name == "floodfill" else FastestSearch(model, search_profile)
+    started = time.perf_counter()
+    records = []
+    at_goal: float | None = None
+    state = None
+    for state, record in run_steps(truth, strategy, config):  # type: ignore[arg-type]
+        if record is not None:
+            records.append(record)
+            if record.phase == Phase.SEARCH and state.phase != Phase.SEARCH and state.phase != Phase.FAILED:
+                try:
+                    at_goal = plan_fastest(state.known.known(), model, fast_profile).time_s
+                except NoRouteError:
+                    at_goal = None
+    assert state is not None
+    result = finish(truth, strategy.name, state, tuple(records), config)  # type: ignore[arg-type]
+    planner_ms = sorted(1000 * r.planner_s for r in records) or [0.0]
+    return {"maze": name, "strategy": strategy_name, "success": result.success,
+            "search_time_s": result.search_time_s, "explore_time_s": result.explore_time_s,
+            "return_time_s": result.return_time_s, "cells_visited": result.cells_visited,
+            "cells": truth.width * truth.height, "steps": state.steps,  # type: ignore[attr-defined]
+            "replans": state.replans, "fast_run_time_s": result.fast_run_time_s,
+            "optimal_fast_run_time_s": result.optimal_fast_run_time_s,
+            "fast_run_at_goal_s": at_goal, "planner_median_ms": statistics.median(planner_ms),
+            "planner_max_ms": planner_ms[-1], "wall_s": time.perf_counter() - started,
+            "_planner_ms": planner_ms}
+
+
+def _cell(value: object) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.4f}"
+    return str(value)
+
+
+def _stats(values: list[float], fmt: str = ".2f") -> str:
+    if not values:
+        return "-"
+    return f"{format(statistics.median(values), fmt)} / {format(max(values), fmt)}"
+
+
+def summarise(rows: list[dict[str, object]], strategies: list[str]) -> list[str]:
+    lines = ["| strategy | finished | search s (median / worst) | explore until proven s | "
+             "return s | cells visited | % of maze | fast run / optimum | fast run at goal / optimum | "
+             "planner ms per cell (median / p95 / max) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for strategy in strategies:
+        mine = [r for r in rows if r["strategy"] == strategy]
+        reachable = [r for r in mine if r["optimal_fast_run_time_s"] is not None]
+        done = [r for r in reachable if r["success"]]
+        ratio = [r["fast_run_time_s"] / r["optimal_fast_run_time_s"] for r in done]  # type: ignore[operator]
+        at_goal = [r["fast_run_at_goal_s"] / r["optimal_fast_run_time_s"] for r in done  # type: ignore[operator]
+                   if r["fast_run_at_goal_s"] is not None]
+        planner = sorted(ms for r in mine for ms in r["_planner_ms"])  # type: ignore[attr-defined]
+        p95 = planner[int(0.95 * (len(planner) - 1))] if planner else 0.0
+        lines.append(
+            f"| {strategy} | {len(done)}/{len(reachable)} | "
+            f"{_stats([r['search_time_s'] for r in done])} | "  # type: ignore[misc]
+            f"{_stats([r['explore_time_s'] for r in done])} | "  # type: ignore[misc]
+            f"{_stats([r['return_time_s'] for r in done])} | "  # type: ignore[misc]
+            f"{_stats([float(r['cells_visited']) for r in done], '.0f')} | "  # type: ignore[arg-type]
+            f"{_stats([100 * r['cells_visited'] / r['cells'] for r in done], '.0f')} | "  # type: ignore[operator]
+            f"{_stats(ratio, '.3f')} | {_stats(at_goal, '.3f')} | "
+            f"{statistics.median(planner) if planner else 0:.2f} / {p95:.2f} / {planner[-1] if planner else 0:.1f} |")
+    return lines
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--size", type=int, default=16, choices=(16, 32))
+    parser.add_argument("--timing", default=None, help="default: classic (16), kerikun-halfsize (32)")
+    parser.add_argument("--profile", default="smooth", choices=("pivot", "smooth"),
+                        help="search profile (default: smooth)")
+    parser.add_argument("--fast-profile", default="diagonal")
+    parser.add_argument("--strategies", default="floodfill,fastest")
+    parser.add_argument("--limit", type=int, default=None, help="only the first N mazes")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
+    args = parser.parse_args()
+    timing = args.timing or ("classic" if args.size == 16 else "kerikun-halfsize")
+    strategies = args.strategies.split(",")
+    mazes = corpus_mazes(args.size)[:args.limit]
+    jobs = [(name, maze, s, timing, args.profile, args.fast_profile) for name, maze in mazes for s in strategies]
+    started = time.perf_counter()
+    rows: list[dict[str, object]] = []
+    if args.jobs > 1:
+        from multiprocessing import Pool
+
+        with Pool(args.jobs) as pool:
+            for index, row in enumerate(pool.imap_unordered(run_one, jobs), 1):
+                rows.append(row)
+                print(f"\r{index}/{len(jobs)}", end="", file=sys.stderr, flush=True)
+    else:
+        for index, job in enumerate(jobs, 1):
+            rows.append(run_one(job))
+            print(f"\r{index}/{len(jobs)}", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    rows.sort(key=lambda r: (str(r["maze"]), str(r["strategy"])))
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    tsv = RESULTS / f"explore_{args.size}.tsv"
+    tsv.write_text("\t".join(COLUMNS) + "\n" + "".join(
+        "\t".join(_cell(row[c]) for c in COLUMNS) + "\n" for row in rows))
+    command = " ".join(["bench/bench_explore.py", *sys.argv[1:]])
+    header = [f"# Search runs on {len(mazes)} {args.size}x{args.size} corpus mazes",
+              "", f"`{command}`: timing {timing}, search profile {args.profile}, fast run "
+              f"{args.fast_profile}, sensors front/left/right; {time.perf_counter() - started:.0f} s wall.",
+              "Times are the timing model's predictions; median / worst over the runs that "
+              "finished (mazes with a route).", ""]
+    table = header + summarise(rows, strategies)
+    (RESULTS / f"explore_{args.size}.md").write_text("\n".join(table) + "\n")
+    print("\n".join(table))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
