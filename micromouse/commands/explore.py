@@ -12,9 +12,14 @@ the same optimistic map, re-planned when a sensed wall breaks its plan).
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
 from micromouse.options import PROFILES, add_json_argument, add_timing_argument
+
+if TYPE_CHECKING:
+    from planner.explore import ExploreConfig, ExploreResult, Strategy
+    from planner.maze import Maze
 
 STRATEGIES = ("floodfill", "fastest")
 SEARCH_PROFILES = ("pivot", "smooth")
@@ -48,15 +53,15 @@ def add_search_arguments(parser: argparse.ArgumentParser) -> None:
                         help="give up after N cell steps (default: 10 per cell of the maze)")
 
 
-def search_setup(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+def search_setup(args: argparse.Namespace) -> "tuple[Strategy, ExploreConfig]":
     """The strategy and explorer config the search options describe."""
-    from planner.explore import ExploreConfig, FastestSearch, FloodFill, Sensors
+    from planner.explore import ExploreConfig, FastestSearch, FloodFill, Sensors, Strategy
     from planner.timing import load_timing
 
     model = load_timing(args.timing)
     config = ExploreConfig(model, search_profile=args.profile, fast_profile=args.fast_profile,
                            sensors=Sensors.parse(args.sensors), max_steps=args.max_steps)
-    strategy = FloodFill() if args.strategy == "floodfill" else FastestSearch(model, args.profile)
+    strategy: Strategy = FloodFill() if args.strategy == "floodfill" else FastestSearch(model, args.profile)
     return strategy, config
 
 
@@ -92,7 +97,7 @@ def _seconds(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f} s"
 
 
-def _print(result, args: argparse.Namespace, truth) -> None:  # type: ignore[no-untyped-def]
+def _print(result: "ExploreResult", args: argparse.Namespace, truth: "Maze") -> None:
     state = result.state
     cells = truth.width * truth.height
     print(f"{args.maze}: {truth.width}x{truth.height}, strategy {result.strategy}, timing "
@@ -110,7 +115,7 @@ def _print(result, args: argparse.Namespace, truth) -> None:  # type: ignore[no-
         print(f"wrote {args.png}")
 
 
-def _draw(result, path: str, title: str) -> None:  # type: ignore[no-untyped-def]
+def _draw(result: "ExploreResult", path: str, title: str) -> None:
     from micromouse.render import write_png
     from planner.route import Route
 

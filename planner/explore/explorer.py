@@ -30,7 +30,7 @@ import dataclasses
 import time
 from dataclasses import dataclass
 from enum import Enum
-from typing import Callable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
 
 from planner.commands import Command, Op, forward, merge_straights
 from planner.errors import InvalidMazeError, NoRouteError
@@ -40,6 +40,9 @@ from planner.explore.sensing import (Sensors, apply_walls, flat_walls, initial_k
                                      sensed_walls, wall_at)
 from planner.explore.strategies import (Decision, FollowedPlan, Pose, Strategy, optimistic,
                                         plan_to)
+
+if TYPE_CHECKING:
+    from planner.fastest import FastestPlan
 
 SEARCH_PROFILES = ("pivot", "smooth")
 
@@ -254,7 +257,7 @@ class ExploreResult:
     optimal_fast_run_time_s: float | None
     state: ExploreState
     records: tuple[CellRecord, ...]
-    fast_run: object = None  # planner.fastest.FastestPlan on the final known map, or None
+    fast_run: "FastestPlan | None" = None  # the fast run on the final known map
 
     def as_json(self) -> dict[str, object]:
         def rounded(value: float | None) -> float | None:

@@ -53,7 +53,9 @@ class Decision:
 class Strategy(Protocol):
     """A search strategy: ``decide(known, pose, targets, memory)`` -> :class:`Decision`."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        ...
 
     def decide(self, known: Maze, pose: Pose, targets: frozenset[Cell], memory: object) -> Decision:
         ...
