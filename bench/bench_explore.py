@@ -46,11 +46,14 @@ COLUMNS = ("maze", "strategy", "success", "search_time_s", "explore_time_s", "re
            "planner_max_ms", "wall_s")
 
 
-def corpus_mazes(size: int) -> list[tuple[str, object]]:
-    """(name, maze) for every readable ``size`` x ``size`` corpus maze, once per layout."""
+def corpus_mazes(size: int, exclude: tuple[str, ...] = ("training",)) -> list[tuple[str, object]]:
+    """(name, maze) for every readable ``size`` x ``size`` corpus maze, once per layout,
+    leaving out paths with a part in ``exclude`` (the training mazes are not contest mazes)."""
     seen = set()
     found = []
     for path in find_maze_files(CORPUS):
+        if set(path.relative_to(CORPUS).parts) & set(exclude):
+            continue
         try:
             maze = load_maze(path).known()
         except (PlannerError, OSError):
@@ -145,11 +148,13 @@ def main() -> int:
     parser.add_argument("--fast-profile", default="diagonal")
     parser.add_argument("--strategies", default="floodfill,fastest")
     parser.add_argument("--limit", type=int, default=None, help="only the first N mazes")
+    parser.add_argument("--exclude", default="training",
+                        help="leave out corpus folders with these names (default: training)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
     args = parser.parse_args()
     timing = args.timing or ("classic" if args.size == 16 else "kerikun-halfsize")
     strategies = args.strategies.split(",")
-    mazes = corpus_mazes(args.size)[:args.limit]
+    mazes = corpus_mazes(args.size, tuple(args.exclude.split(",")) if args.exclude else ())[:args.limit]
     jobs = [(name, maze, s, timing, args.profile, args.fast_profile) for name, maze in mazes for s in strategies]
     started = time.perf_counter()
     rows: list[dict[str, object]] = []

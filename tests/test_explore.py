@@ -170,3 +170,17 @@ def test_a_front_only_mouse_bumps_into_walls_it_could_not_see_and_still_learns()
     seen = known != WallState.UNKNOWN
     assert np.array_equal(known[seen], real[seen])
     assert result.state.bumps > 0
+
+
+def test_batched_open_sides_match_the_planners_layout():
+    from planner.search import open_sides
+    from planner.explore.sensing import open_sides_batch
+
+    mazes = small_mazes()
+    truth = np.stack([flat_walls(m) for m in mazes])
+    sides = open_sides_batch(truth, 8, 8)
+    for row, maze in enumerate(mazes):
+        assert np.array_equal(sides[row], open_sides(maze))
+    known = initial_knowledge(mazes[0])
+    optimistic_sides = open_sides_batch(flat_walls(known)[None], 8, 8, unknown_open=True)[0]
+    assert np.array_equal(optimistic_sides, open_sides(optimistic(known)))

@@ -167,3 +167,25 @@ def apply_walls(known: Maze, walls: Iterable[tuple[Cell, Heading, WallState]], *
     for index, state in changed.items():
         updated[index] = state
     return with_flat_walls(known, updated), tuple(sorted(changed))
+
+
+def open_sides_batch(walls: np.ndarray, width: int, height: int, *, unknown_open: bool = False
+                     ) -> np.ndarray:
+    """``(B, height, width, 4)`` booleans from ``(B, walls)`` flat maps: which side of each
+    cell (by Heading) is open and leads to a cell, the layout of :func:`planner.search.open_sides`
+    that the RL sim's tables (``planner.rl.sim``) are built on, so a batched exploration sim
+    can feed the same tables its partial maps. ``unknown_open``: count unknown walls open
+    (the optimistic map) rather than closed (the known map)."""
+    walls = np.asarray(walls)
+    split = (height + 1) * width
+    open_ = (walls == WallState.OPEN) | (unknown_open & (walls == WallState.UNKNOWN))
+    horizontal = open_[:, :split].reshape(-1, height + 1, width)
+    vertical = open_[:, split:].reshape(-1, height, width + 1)
+    sides = np.empty((walls.shape[0], height, width, 4), bool)
+    sides[..., Heading.NORTH] = horizontal[:, 1:, :]
+    sides[..., Heading.SOUTH] = horizontal[:, :-1, :]
+    sides[..., Heading.EAST] = vertical[:, :, 1:]
+    sides[..., Heading.WEST] = vertical[:, :, :-1]
+    sides[:, -1, :, Heading.NORTH] = sides[:, 0, :, Heading.SOUTH] = False
+    sides[:, :, -1, Heading.EAST] = sides[:, :, 0, Heading.WEST] = False
+    return sides
