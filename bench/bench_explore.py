@@ -16,13 +16,18 @@ Not a timed test: run it by hand (it takes minutes), report medians.
     .venv/bin/python bench/bench_explore.py --size 32 --timing kerikun-halfsize
     .venv/bin/python bench/bench_explore.py --limit 20 --jobs 2
 
-Writes ``bench/results/explore_<size>.tsv`` (one row per maze and strategy) and
-``bench/results/explore_<size>.md`` (the summary table, with the command that made it).
+Writes ``bench/results/explore_<size>.jsonl`` as runs finish (``--resume`` continues a
+stopped run, ``--summarise`` only summarises), ``bench/results/explore_<size>.tsv`` (one row
+per maze and strategy) and ``bench/results/explore_<size>.md`` (the summary table, with the
+command that made it). Mazes run in a seeded shuffled order, so a part covers every
+collection.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import random
 import statistics
 import sys
 import time
@@ -96,7 +101,7 @@ def run_one(job: tuple[str, object, str, str, str, str]) -> dict[str, object]:
             "optimal_fast_run_time_s": result.optimal_fast_run_time_s,
             "fast_run_at_goal_s": at_goal, "planner_median_ms": statistics.median(planner_ms),
             "planner_max_ms": planner_ms[-1], "wall_s": time.perf_counter() - started,
-            "_planner_ms": planner_ms}
+            "_planner_ms": [round(ms, 3) for ms in planner_ms]}
 
 
 def _cell(value: object) -> str:
@@ -139,6 +144,24 @@ def summarise(rows: list[dict[str, object]], strategies: list[str]) -> list[str]
     return lines
 
 
+def write_summary(rows: list[dict[str, object]], strategies: list[str], args: argparse.Namespace,
+                  timing: str, total: int, wall_s: float) -> list[str]:
+    rows = sorted(rows, key=lambda r: (str(r["maze"]), str(r["strategy"])))
+    tsv = RESULTS / f"explore_{args.size}.tsv"
+    tsv.write_text("\t".join(COLUMNS) + "\n" + "".join(
+        "\t".join(_cell(row[c]) for c in COLUMNS) + "\n" for row in rows))
+    mazes = len({r["maze"] for r in rows})
+    command = " ".join(["bench/bench_explore.py", *sys.argv[1:]])
+    header = [f"# Search runs on {mazes} of {total} {args.size}x{args.size} corpus mazes",
+              "", f"`{command}`: timing {timing}, search profile {args.profile}, fast run "
+              f"{args.fast_profile}, sensors front/left/right; {wall_s:.0f} s wall.",
+              "Times are the timing model's predictions; median / worst over the runs that "
+              "finished (mazes with a route).", ""]
+    table = header + summarise(rows, strategies)
+    (RESULTS / f"explore_{args.size}.md").write_text("\n".join(table) + "\n")
+    return table
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--size", type=int, default=16, choices=(16, 32))
@@ -151,38 +174,46 @@ def main() -> int:
     parser.add_argument("--exclude", default="training",
                         help="leave out corpus folders with these names (default: training)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the runs already in explore_<size>.jsonl, run the rest")
+    parser.add_argument("--summarise", action="store_true",
+                        help="only summarise the runs in explore_<size>.jsonl")
     args = parser.parse_args()
     timing = args.timing or ("classic" if args.size == 16 else "kerikun-halfsize")
     strategies = args.strategies.split(",")
     mazes = corpus_mazes(args.size, tuple(args.exclude.split(",")) if args.exclude else ())[:args.limit]
-    jobs = [(name, maze, s, timing, args.profile, args.fast_profile) for name, maze in mazes for s in strategies]
-    started = time.perf_counter()
+    # A seeded shuffle, so that a run stopped part-way still covers every collection.
+    order = random.Random(0).sample(range(len(mazes)), len(mazes))
+    jobs = [(mazes[i][0], mazes[i][1], s, timing, args.profile, args.fast_profile)
+            for i in order for s in strategies]
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    log = RESULTS / f"explore_{args.size}.jsonl"
     rows: list[dict[str, object]] = []
+    if args.resume or args.summarise:
+        rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
+    elif log.exists():
+        log.unlink()
+    done = {(r["maze"], r["strategy"]) for r in rows}
+    jobs = [] if args.summarise else [job for job in jobs if (job[0], job[2]) not in done]
+    started = time.perf_counter()
+
+    def record(row: dict[str, object]) -> None:
+        rows.append(row)
+        with log.open("a") as out:
+            out.write(json.dumps(row) + "\n")
+        print(f"\r{len(rows)}/{len(rows) + len(jobs) - index}", end="", file=sys.stderr, flush=True)
+
     if args.jobs > 1:
         from multiprocessing import Pool
 
         with Pool(args.jobs) as pool:
             for index, row in enumerate(pool.imap_unordered(run_one, jobs), 1):
-                rows.append(row)
-                print(f"\r{index}/{len(jobs)}", end="", file=sys.stderr, flush=True)
+                record(row)
     else:
         for index, job in enumerate(jobs, 1):
-            rows.append(run_one(job))
-            print(f"\r{index}/{len(jobs)}", end="", file=sys.stderr, flush=True)
+            record(run_one(job))
     print(file=sys.stderr)
-    rows.sort(key=lambda r: (str(r["maze"]), str(r["strategy"])))
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    tsv = RESULTS / f"explore_{args.size}.tsv"
-    tsv.write_text("\t".join(COLUMNS) + "\n" + "".join(
-        "\t".join(_cell(row[c]) for c in COLUMNS) + "\n" for row in rows))
-    command = " ".join(["bench/bench_explore.py", *sys.argv[1:]])
-    header = [f"# Search runs on {len(mazes)} {args.size}x{args.size} corpus mazes",
-              "", f"`{command}`: timing {timing}, search profile {args.profile}, fast run "
-              f"{args.fast_profile}, sensors front/left/right; {time.perf_counter() - started:.0f} s wall.",
-              "Times are the timing model's predictions; median / worst over the runs that "
-              "finished (mazes with a route).", ""]
-    table = header + summarise(rows, strategies)
-    (RESULTS / f"explore_{args.size}.md").write_text("\n".join(table) + "\n")
+    table = write_summary(rows, strategies, args, timing, len(mazes), time.perf_counter() - started)
     print("\n".join(table))
     return 0
 
