@@ -39,13 +39,27 @@ class MazeFormatError(PlannerError, ValueError):
 class MazeFileError(PlannerError, OSError):
     """A maze path that cannot be opened at all: missing, a directory, unreadable, too large."""
 
+    def __init__(self, message: str, *, path: str | None = None) -> None:
+        super().__init__(message)
+        self.path = path
+
 
 class InvalidMazeError(PlannerError, ValueError):
     """Arguments that do not describe a maze (bad size, cell outside the grid, ...)."""
 
 
 class NoRouteError(PlannerError, LookupError):
-    """No route exists from the start to any goal cell through known-open walls."""
+    """No route from the start to any goal cell: through known-open walls, or none the
+    profile's commands can run. ``path`` names the maze file once it is known."""
+
+    def __init__(self, message: str, *, path: str | None = None) -> None:
+        self.reason = message
+        self.path = path
+        super().__init__(message if path is None else f"{path}: {message}")
+
+    def located(self, path: str) -> "NoRouteError":
+        """The same error, naming the maze file."""
+        return NoRouteError(self.reason, path=path)
 
 
 class TimingModelError(PlannerError, ValueError):

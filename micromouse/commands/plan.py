@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
 from planner.plan import PLANNERS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("plan", help="plan a route from start to goal",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("maze", metavar="MAZE", help="maze file (text grid, .maz or .num)")
     parser.add_argument("--planner", choices=PLANNERS, default="bfs",
                         help="bfs (fewest moves), dijkstra (with --turn-cost) or fastest "
@@ -29,13 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from micromouse.inputs import about_maze, load_maze
     from micromouse.output import print_json
-    from planner.formats import load_maze
     from planner.plan import plan
 
     maze = load_maze(args.maze)
-    outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
-                   turn_cost=args.turn_cost)
+    with about_maze(args.maze):
+        outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
+                       turn_cost=args.turn_cost)
     if args.json:
         print_json(outcome.as_json(args.maze))
         return 0
