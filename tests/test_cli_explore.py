@@ -32,7 +32,7 @@ def test_explore_json_has_exactly_the_issue_names(maze_file, capsys, strategy):
 
 
 def test_explore_text_and_png(maze_file, tmp_path, capsys):
-    picture = tmp_path / "out" / "explore.png"
+    picture = tmp_path / "explore.png"
     assert main(["explore", str(maze_file), "--profile", "pivot", "--timing", "stuart",
                  "--png", str(picture)]) == 0
     text = capsys.readouterr().out
@@ -52,5 +52,6 @@ def test_explore_reports_an_unreachable_goal_with_status_1(tmp_path, capsys):
 def test_explore_bad_input_is_one_line(tmp_path, maze_file, capsys):
     assert main(["explore", str(tmp_path / "missing.txt")]) == 2
     assert main(["explore", str(maze_file), "--sensors", "front,up"]) == 2
+    assert main(["explore", str(maze_file), "--png", str(tmp_path / "explore.gif")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and all(line.startswith("micromouse: ") for line in err)
+    assert len(err) == 3 and all(line.startswith("micromouse: ") for line in err)

@@ -56,6 +56,7 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
         ["maze", "check", "--json", HEADLINE, files["clean"], files["missing"]],
         ["maze", "generate", "--kind", "partial-braid", "--size", "5x5", "-o",
          files["generated"], "--json"],
+        ["explore", files["clean"], "--strategy", "fastest", "--json"],
     ]
 
 

@@ -30,8 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                             description=__doc__)
     parser.add_argument("maze", metavar="MAZE", help="maze file taken as the hidden truth")
     add_search_arguments(parser)
-    parser.add_argument("--png", metavar="FILE",
-                        help="draw the known map, the path searched and the fast run")
+    parser.add_argument("--png", metavar="FILE.png",
+                        help="draw the known map, the path searched and the fast run to FILE.png")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 
@@ -66,10 +66,12 @@ def search_setup(args: argparse.Namespace) -> "tuple[Strategy, ExploreConfig]":
 
 
 def run(args: argparse.Namespace) -> int:
-    from micromouse.output import StatusLine, print_json
+    from micromouse.inputs import load_maze
+    from micromouse.output import StatusLine, output_path, print_json
     from planner.explore.explorer import finish, run_steps
-    from planner.formats import load_maze
 
+    if args.png:
+        output_path(args.png, suffixes=(".png",))  # refuse a bad path before the run
     truth = load_maze(args.maze)
     strategy, config = search_setup(args)
     status = StatusLine(f"explore {args.strategy}")
