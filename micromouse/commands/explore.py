@@ -15,7 +15,7 @@ import argparse
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
-from micromouse.options import PROFILES, add_json_argument, add_timing_argument
+from micromouse.options import PROFILES, add_json_argument, add_timing_argument, plain
 
 if TYPE_CHECKING:
     from planner.explore import ExploreConfig, ExploreResult, Strategy
@@ -27,7 +27,7 @@ SEARCH_PROFILES = ("pivot", "smooth")
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("explore", help="search an unknown maze, then prove the fast run",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("maze", metavar="MAZE", help="maze file taken as the hidden truth")
     add_search_arguments(parser)
     parser.add_argument("--png", metavar="FILE.png",

@@ -14,11 +14,12 @@ import argparse
 import sys
 
 from micromouse.commands.explore import add_search_arguments, search_setup
+from micromouse.options import plain
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("mms", help="run as a mackorone/mms mouse algorithm (stdin/stdout)",
-                            description=__doc__)
+                            description=plain(__doc__))
     add_search_arguments(parser)
     parser.set_defaults(func=run)
 
