@@ -14,6 +14,7 @@ from samples import CLEAN
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = str(ROOT / "mazes" / "headline.txt")
+EMU = f"emu://?maze={HEADLINE}&truth=fast&speed=0"
 
 
 def documented_names() -> set[str]:
@@ -49,6 +50,7 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
     """Every reporting command, in the variants that print different objects."""
     return [
         ["plan", HEADLINE, "--json"],
+        ["calibrate", str(ROOT / "timing_data" / "stuart"), "--model", "stuart", "--json"],
         ["plan", HEADLINE, "--planner", "fastest", "--timing", "classic", "--json"],
         ["plan", files["missing"], "--json"],
         ["demo", "--json", "--png", files["png"]],
@@ -57,6 +59,10 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
         ["maze", "generate", "--kind", "partial-braid", "--size", "5x5", "-o",
          files["generated"], "--json"],
         ["explore", files["clean"], "--strategy", "fastest", "--json"],
+        ["stream", HEADLINE, "--port", EMU, "--json", "--no-log"],
+        ["flash", HEADLINE, "--port", EMU, "--json"],
+        ["run", "--port", EMU, "--json", "--no-log"],
+        ["monitor", "--port", EMU, "--seconds", "0.5", "--json", "--no-log"],
     ]
 
 
