@@ -58,6 +58,7 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
         ["maze", "check", "--json", HEADLINE, files["clean"], files["missing"]],
         ["maze", "generate", "--kind", "partial-braid", "--size", "5x5", "-o",
          files["generated"], "--json"],
+        ["explore", files["clean"], "--strategy", "fastest", "--json"],
         ["stream", HEADLINE, "--port", EMU, "--json", "--no-log"],
         ["flash", HEADLINE, "--port", EMU, "--json"],
         ["run", "--port", EMU, "--json", "--no-log"],
