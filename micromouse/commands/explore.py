@@ -5,8 +5,17 @@ start cell, senses walls as it enters cells (front, left and right by default), 
 the goal, keeps exploring until the fastest run on the walls it knows is provably optimal
 (the map with every unknown wall open gives no faster route), and returns to the start.
 Every command is timed by the timing model. Strategies: floodfill (the classic cell-distance
-flood, unknown walls open, re-planned every cell) and fastest (the exact fastest planner on
-the same optimistic map, re-planned when a sensed wall breaks its plan).
+flood, unknown walls open, re-planned every cell), fastest (the exact fastest planner on
+the same optimistic map, re-planned when a sensed wall breaks its plan) and rl (a learned
+search policy, trained with masked PPO on generated mazes: --policy, default the shipped
+"search" policy).
+
+With --port the search runs over the link against the emulator (emu://?maze=FILE) or a
+board: the mouse reports the walls it senses in its telemetry, the host re-plans and streams
+the next commands, each batch ending where the mouse has walls still to sense, so it stops
+before any wall the plan only assumed open. MAZE then gives only the size, start, goals and
+the start cell's walls (default: the maze an emu:// port names). Telemetry is logged as for
+micromouse stream.
 """
 
 from __future__ import annotations
@@ -15,23 +24,33 @@ import argparse
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
-from micromouse.options import PROFILES, add_json_argument, add_timing_argument, plain
+from micromouse.options import (PROFILES, add_json_argument, add_port_arguments, add_timing_argument,
+                                plain)
 
 if TYPE_CHECKING:
     from planner.explore import ExploreConfig, ExploreResult, Strategy
     from planner.maze import Maze
 
-STRATEGIES = ("floodfill", "fastest")
+STRATEGIES = ("floodfill", "fastest", "rl")
 SEARCH_PROFILES = ("pivot", "smooth")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("explore", help="search an unknown maze, then prove the fast run",
                             description=plain(__doc__))
-    parser.add_argument("maze", metavar="MAZE", help="maze file taken as the hidden truth")
+    parser.add_argument("maze", metavar="MAZE", nargs="?",
+                        help="maze file taken as the hidden truth (with --port: its size, start, "
+                             "goals and start cell only; default the emu:// port's maze)")
     add_search_arguments(parser)
     parser.add_argument("--png", metavar="FILE.png",
                         help="draw the known map, the path searched and the fast run to FILE.png")
+    add_port_arguments(parser, required=False)
+    parser.add_argument("--robot", metavar="NAME",
+                        help="with --port: telemetry goes to timing_data/NAME/ (default: emulator "
+                             "for emu://, else mouse)")
+    parser.add_argument("--telemetry-dir", metavar="DIR", default="timing_data",
+                        help="with --port: root folder of the telemetry logs (default: timing_data)")
+    parser.add_argument("--no-log", action="store_true", help="with --port: write no telemetry log")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 
@@ -51,6 +70,8 @@ def add_search_arguments(parser: argparse.ArgumentParser) -> None:
                              "front, left, right, back (default: front,left,right)")
     parser.add_argument("--max-steps", type=int, default=None, metavar="N",
                         help="give up after N cell steps (default: 10 per cell of the maze)")
+    parser.add_argument("--policy", metavar="NAME|FILE", default="search",
+                        help="rl only: a shipped search policy name or a checkpoint (default: search)")
 
 
 def search_setup(args: argparse.Namespace) -> "tuple[Strategy, ExploreConfig]":
@@ -61,7 +82,15 @@ def search_setup(args: argparse.Namespace) -> "tuple[Strategy, ExploreConfig]":
     model = load_timing(args.timing)
     config = ExploreConfig(model, search_profile=args.profile, fast_profile=args.fast_profile,
                            sensors=Sensors.parse(args.sensors), max_steps=args.max_steps)
-    strategy: Strategy = FloodFill() if args.strategy == "floodfill" else FastestSearch(model, args.profile)
+    strategy: Strategy
+    if args.strategy == "floodfill":
+        strategy = FloodFill()
+    elif args.strategy == "fastest":
+        strategy = FastestSearch(model, args.profile)
+    else:
+        from planner.explore.learned import LearnedSearch
+
+        strategy = LearnedSearch.load(args.policy)
     return strategy, config
 
 
@@ -72,6 +101,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.png:
         output_path(args.png, suffixes=(".png",))  # refuse a bad path before the run
+    if args.port:
+        return run_over_link(args)
+    if not args.maze:
+        from planner.errors import MazeFileError
+
+        raise MazeFileError("explore needs MAZE (or --port)")
     truth = load_maze(args.maze)
     strategy, config = search_setup(args)
     status = StatusLine(f"explore {args.strategy}")
@@ -127,3 +162,60 @@ def _draw(result: "ExploreResult", path: str, title: str) -> None:
     if result.fast_run is not None:
         routes.append((f"fast run: {result.fast_run.time_s:.2f} s", result.fast_run.route))
     write_png(state.known, path, routes, title=title)
+
+
+def run_over_link(args: argparse.Namespace) -> int:
+    """``explore --port P``: the search over the link (firmware_bridge.explore)."""
+    from firmware_bridge.errors import BadLinkURL
+    from firmware_bridge.explore import search_over_link
+    from firmware_bridge.links import open_link
+    from firmware_bridge.session import Session
+    from micromouse.commands._board import ProgressBar
+    from micromouse.inputs import load_maze
+    from micromouse.output import print_json
+    from planner.explore.explorer import ExploreResult
+
+    emu_maze = None
+    if args.port.startswith("emu://"):
+        from firmware_bridge.links.emu import parse_emu_url
+
+        emu_maze = str(parse_emu_url(args.port)["maze"])
+    maze_path = args.maze or emu_maze
+    if not maze_path:
+        raise BadLinkURL(f"{args.port}: name the maze (MAZE: its size, start and goals)")
+    args.maze = maze_path
+    maze = load_maze(maze_path)
+    truth = load_maze(emu_maze) if emu_maze else None
+    strategy, config = search_setup(args)
+    recorder = None
+    if not args.no_log:
+        from firmware_bridge.recorder import TelemetryRecorder
+
+        robot = args.robot or ("emulator" if emu_maze else "mouse")
+        recorder = TelemetryRecorder(args.telemetry_dir, robot, timing=config.model, timing_name=args.timing,
+                                     profile=args.profile, maze=truth)
+    link = open_link(args.port, baud=args.baud)
+    cells = maze.width * maze.height
+    bar = ProgressBar(f"explore {args.strategy}", cells)
+    session = Session(link, recorder=recorder)
+    try:
+        try:
+            outcome = search_over_link(session, maze, strategy, config, truth=truth,
+                                       on_step=lambda state: bar.update(len(set(state.path)), cells))
+        finally:
+            bar.close()
+    finally:
+        session.close()
+    telemetry = str(recorder.path) if recorder is not None and recorder.rows else None
+    result: ExploreResult = outcome.result
+    if args.png:
+        _draw(result, args.png, maze_path)
+    if args.json:
+        print_json({"maze": maze_path, "port": args.port, **outcome.as_json(), "telemetry": telemetry})
+    else:
+        _print(result, args, maze)
+        print(f"  over {args.port}: {outcome.batches} batches, {outcome.commands} commands"
+              + (", crashed" if outcome.crashed else "")
+              + f"; measured {outcome.stats['measured_s']:.3f} s on the board"
+              + (f"; telemetry: {telemetry}" if telemetry else ""))
+    return EXIT_OK if result.success else EXIT_PROBLEMS
