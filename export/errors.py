@@ -37,3 +37,21 @@ class ProgramFileMissing(ExportError, FileNotFoundError):
 
 class MazeMismatchError(ExportError, ValueError):
     """A program file made for another maze than the one it is about to run in."""
+
+
+class ExportFileError(ExportError, ValueError):
+    """An exported policy file (ONNX graph, lookup table, weights) that cannot be used:
+    unreadable, truncated, corrupted (CRC) or malformed. Refused before anything runs it."""
+
+    def __init__(self, reason: str, *, path: str | None = None) -> None:
+        self.reason = reason
+        self.path = path
+        super().__init__(f"{path or '<export>'}: {reason}")
+
+
+class ExportMismatchError(ExportError, ValueError):
+    """An exported policy file made for another maze size, action table or maze."""
+
+    def __init__(self, message: str, *, path: str | None = None) -> None:
+        self.path = path
+        super().__init__(message)
