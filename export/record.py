@@ -60,3 +60,27 @@ def torch_actions(policy: object, states: RecordedStates, *, chunk: int = 512) -
             actions.append(torch.where(mask, q, torch.full_like(q, -float("inf"))).argmax(dim=1).numpy())
             logits.append(policy.head(plan, torch.arange(obs.shape[0]), x, y, heading, mask)[0].numpy())  # type: ignore[attr-defined]
     return np.concatenate(actions), np.concatenate(logits)
+
+
+def contest_mazes(folder: object, size: tuple[int, int] = (16, 16)) -> list[tuple[str, Maze]]:
+    """(path, maze) of every readable maze file below ``folder`` of ``size`` with a route from
+    start to goal, once per layout (the same walls appear under several names), sorted by path."""
+    from export.program import maze_digest
+    from planner.errors import PlannerError
+    from planner.formats import find_maze_files, load_maze
+    from planner.search import bfs
+    seen: set[str] = set()
+    out = []
+    for path in find_maze_files(str(folder)):
+        try:
+            maze = load_maze(path)
+            if maze.size != size:
+                continue
+            bfs(maze.known())
+        except (PlannerError, ValueError, OSError):
+            continue
+        digest = maze_digest(maze)
+        if digest not in seen:
+            seen.add(digest)
+            out.append((str(path), maze))
+    return out

@@ -1,0 +1,117 @@
+"""``micromouse export POLICY --format FORMAT -o OUT``: a trained policy in a form a mouse runs.
+
+POLICY is a shipped policy name (general) or a policy file (.pt with its .json beside it).
+Formats:
+
+onnx: one ONNX graph (opset 18), observation in, chosen action and logits out, for any maze of
+the policy's size (--maze only checks the size). table: the greedy action of every (cell,
+heading) of the --maze maze, 4 x W x H bytes with a checked header (.mmlt). c-header: a C99
+header with the int8 network and an integer-only inference routine, plus the --maze maze's
+table when a maze is given (.h). program: the policy's rollout on the --maze maze as a program
+file for micromouse flash / stream.
+
+--json prints what was written: format, output, bytes, crc32 (of the file), policy, maze,
+size, actions, timing, profile, and per format the graph's opset and iterations, the table's
+table_bytes and maze_digest, the header's int8 agreement, or the program and its predicted
+time_s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import zlib
+from typing import Any
+
+from micromouse.options import add_json_argument, add_timing_argument, plain
+
+FORMATS = ("onnx", "table", "c-header", "program")
+SUFFIXES: dict[str, tuple[str, ...]] = {"onnx": (".onnx",), "table": (".mmlt",), "c-header": (".h",),
+                                        "program": ()}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("export", help="export a trained policy (ONNX, lookup table, C header, program)",
+                            description=plain(__doc__))
+    parser.add_argument("policy", metavar="POLICY", help="general, or a policy .pt file (its .json beside it)")
+    parser.add_argument("--format", choices=FORMATS, required=True,
+                        help="onnx, table (needs --maze), c-header or program (needs --maze)")
+    parser.add_argument("--maze", metavar="FILE",
+                        help="the known maze: needed by table and program, adds the table to c-header")
+    parser.add_argument("-o", "--output", metavar="FILE", required=True,
+                        help="the file to write (.onnx, .mmlt, .h; a program file takes any name)")
+    add_timing_argument(parser, purpose="program: the model its predicted time uses (default: the policy's)")
+    parser.add_argument("--no-logits", action="store_true", help="onnx: output the action only, not the logits")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from micromouse.inputs import load_maze
+    from micromouse.output import output_path, print_json, write_failed
+    from planner.rl.plan import PolicyError, load_agent
+
+    if args.format in ("table", "program") and not args.maze:
+        raise PolicyError(f"--format {args.format} needs --maze (the maze the policy will run)")
+    if args.timing is not None and args.format != "program":
+        raise PolicyError(f"--timing is for --format program only (an {args.format} export has no predicted time)")
+    if args.no_logits and args.format != "onnx":
+        raise PolicyError("--no-logits is for --format onnx only")
+    agent, meta = load_agent(args.policy)
+    policy: Any = agent.policy  # type: ignore[attr-defined]
+    meta_: Any = meta
+    maze = load_maze(args.maze) if args.maze else None
+    if maze is not None and maze.size != (meta_.width, meta_.height):
+        raise PolicyError(f"policy {args.policy!r} was trained for {meta_.width}x{meta_.height} mazes, "
+                          f"not {maze.width}x{maze.height} ({args.maze})")
+    target = output_path(args.output, suffixes=SUFFIXES[args.format])
+    result: dict[str, Any] = {"format": args.format, "output": args.output, "policy": args.policy,
+                              "maze": args.maze, "size": [meta_.width, meta_.height],
+                              "actions": list(meta_.actions), "timing": meta_.timing, "profile": meta_.profile}
+    try:
+        result.update(_write(args, policy, meta_, maze, target))
+    except OSError as error:
+        raise write_failed(args.output, error) from None
+    data = target.read_bytes()
+    result["bytes"] = len(data)
+    result["crc32"] = f"0x{zlib.crc32(data) & 0xFFFFFFFF:08x}"
+    if args.json:
+        print_json(result)
+    else:
+        extra = "".join(f", {k} {v}" for k, v in result.items()
+                        if k in ("opset", "table_bytes", "agreement", "time_s") and v is not None)
+        print(f"wrote {args.output}: {args.format}, {len(data)} bytes, crc32 {result['crc32']}{extra}")
+    return 0
+
+
+def _write(args: argparse.Namespace, policy: Any, meta: Any, maze: Any, target: Any) -> dict[str, Any]:
+    if args.format == "onnx":
+        from export.onnx import OPSET, export_onnx
+        info = export_onnx(policy, meta, target, logits=not args.no_logits, source=args.policy)
+        return {"opset": OPSET, "iterations": info.iterations, "logits": not args.no_logits,
+                "observation": [{"name": n, "offset": o, "length": k} for n, o, k in info.observation]}
+    if args.format == "table":
+        from export.table import save_table, table_from_policy
+        table = table_from_policy(policy, meta, maze)
+        save_table(table, target)
+        return {"table_bytes": table.table_bytes, "maze_digest": table.maze_digest}
+    if args.format == "c-header":
+        from export.c import header
+        from export.quantise import agreement, quantise
+        from export.table import table_from_policy
+        int8 = quantise(policy, tuple(meta.actions))
+        table = table_from_policy(policy, meta, maze) if maze is not None else None
+        text = header(actions=tuple(meta.actions), width=meta.width, height=meta.height, table=table,
+                      maze=maze, int8=int8, comment=f"policy {args.policy}"
+                      + (f", maze {args.maze} (digest {table.maze_digest})" if table is not None else ""))
+        target.write_text(text, encoding="ascii")
+        out: dict[str, Any] = {"iterations": int8.iterations}
+        if table is not None:
+            out.update(table_bytes=table.table_bytes, maze_digest=table.maze_digest,
+                       agreement=agreement(int8, policy, [maze])["rate"])
+        return out
+    from export.program import save_program_file
+    from export.rollout import rollout_program_file
+    file = rollout_program_file(maze, args.maze, args.policy, timing=args.timing)
+    save_program_file(target, file)
+    return {"planner": "rl", "program": file.program.text, "commands": len(file.program),
+            "time_s": file.predicted_s, "timing": file.timing}
