@@ -203,6 +203,7 @@ void mm_plan(const mm_maze_t *maze, mm_plan_t *plan)
         }
     }
     for (it = 0; it + 1 < MM_ITERATIONS; it++) {
+        int changed = 0;
         for (h = 0; h < 4; h++) {
             for (c = 0; c < MM_CELLS; c++) {
                 int32_t top = 0;
@@ -217,7 +218,11 @@ void mm_plan(const mm_maze_t *maze, mm_plan_t *plan)
             }
         }
         for (c = 0; c < 4 * MM_CELLS; c++) {
+            changed |= plan->v[c] != plan->next[c];
             plan->v[c] = plan->next[c];
+        }
+        if (!changed) {
+            break; /* every later backup would repeat this one */
         }
     }
 }

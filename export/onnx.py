@@ -19,7 +19,9 @@ The action mask is rebuilt inside the graph from the observation's wall map and 
 The graph repeats the policy's value iteration with the policy's own float32 numbers
 (learned costs, heuristic weight, temperature), evaluated once by torch and stored as
 constants, and the same operations in the same order, so its action equals the torch
-policy's bit for bit rather than to within a tolerance.
+policy's bit for bit rather than to within a tolerance. The backups stop early once one
+changes nothing (every later backup would repeat it), which gives the same numbers as the
+policy's fixed count in fewer steps.
 
 Metadata (``metadata_props``, all strings): ``micromouse.format`` =
 ``micromouse-policy-onnx``, ``micromouse.version`` = ``1``, ``width``, ``height``,
@@ -138,15 +140,20 @@ def _graph_module(policy: Any, logits: bool) -> Any:
                 q_turn = torch.where(turn_ok, q_turn, torch.full_like(q_turn, self.neg))
                 return torch.cat([q_turn, q_fwd], dim=3)
 
-            # The backups as one ONNX Loop (not unrolled: the file and the export stay small).
-            def more(i: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-                return i < self.iterations - 1
+            # The backups as one ONNX Loop (not unrolled: the file and the export stay small),
+            # left early once a backup changes nothing: every later one would repeat it, so
+            # the result is the same as the policy's fixed count, bit for bit.
+            def more(i: torch.Tensor, v: torch.Tensor, changed: torch.Tensor) -> torch.Tensor:
+                return (i < self.iterations - 1) & changed
 
-            def backup(i: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-                return i + 1, torch.where(goal4, zero, q_of(v).max(dim=3).values)
+            def backup(i: torch.Tensor, v: torch.Tensor, changed: torch.Tensor
+                       ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                new = torch.where(goal4, zero, q_of(v).max(dim=3).values)
+                return i + 1, new, (new != v).any()
 
             if self.iterations > 1:
-                _, v = while_loop(more, backup, (torch.zeros((), dtype=torch.int64), v.contiguous()))
+                _, v, _ = while_loop(more, backup, (torch.zeros((), dtype=torch.int64), v.contiguous(),
+                                                    torch.ones((), dtype=torch.bool)))
             q = q_of(v)                                                    # (B, 4, n, A)
             c0, c1 = self.cell_slice
             h0, h1 = self.heading_slice

@@ -19,7 +19,8 @@ table look-ups:
 * a maze is one byte per cell, bits N=1 E=2 S=4 W=8 where that side is open and 16 on a
   goal cell, plus the BFS distance of each cell to the nearest goal (``W*H`` where none);
 * ``V0 = 0`` on goal cells, else ``-H * bfs`` (H the heuristic in units);
-* ``iterations - 1`` backups ``V(h, c) = max_a Q(h, c, a)`` (0 on goal cells) with
+* ``iterations - 1`` backups (fewer when one changes nothing: the rest would repeat it)
+  ``V(h, c) = max_a Q(h, c, a)`` (0 on goal cells) with
   ``Q = V(next) - cost_a`` for an allowed action and :data:`NEG` for a forbidden one (the
   sim's mask rule: a pivot needs the side it turns to open, ``Fk`` k open cells with no goal
   before the last);
@@ -143,7 +144,10 @@ class Int8Policy:
             return np.where(allowed, np.concatenate([q_turn, q_fwd], axis=3), NEG)
 
         for _ in range(max(self.iterations - 1, 0)):
-            v = np.where(goal, 0, q_of(v).max(axis=3))
+            new = np.where(goal, 0, q_of(v).max(axis=3))
+            if np.array_equal(new, v):
+                break          # every later backup would repeat this one
+            v = new
         return q_of(v)
 
     def entries(self, cells: np.ndarray, bfs: np.ndarray) -> np.ndarray:
