@@ -89,6 +89,12 @@ def _graph_module(policy: Any, logits: bool) -> Any:
     from planner.rl.sim import N_TURNS
 
     class Graph(nn.Module):
+        costs: torch.Tensor
+        heuristic: torch.Tensor
+        temperature: torch.Tensor
+        ahead: torch.Tensor
+        turn_to: torch.Tensor
+
         def __init__(self) -> None:
             super().__init__()
             w, h = policy.width, policy.height

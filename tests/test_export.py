@@ -266,3 +266,18 @@ def test_export_cli_writes_table_and_header_and_refuses_bad_requests(big, folder
     small.write_bytes(dump_maze(generated(6, 1)[0], "text"))
     assert main(["export", name, "--format", "table", "--maze", str(small), "-o", str(folder / "y.mmlt")]) == 2
     assert "trained for 16x16 mazes, not 6x6" in capsys.readouterr().err
+
+
+def test_export_json_speaks_the_documented_vocabulary(big, small, folder: Path, capsys) -> None:
+    from planner.formats import dump_maze
+    from test_json_vocabulary import documented_names, keys
+    names = documented_names()
+    assert set(keys(small[4])) <= names
+    name = big[2]
+    maze_path = folder / "vocab.txt"
+    maze_path.write_bytes(dump_maze(generated(16, 1, seed=81)[0], "text"))
+    for fmt, out in (("table", "v.mmlt"), ("c-header", "v.h"), ("program", "v.prog")):
+        assert main(["export", name, "--format", fmt, "--maze", str(maze_path), "-o", str(folder / out), "--json"]) == 0
+        printed = json.loads(capsys.readouterr().out)
+        assert printed["format"] == fmt
+        assert set(keys(printed)) <= names, sorted(set(keys(printed)) - names)

@@ -91,15 +91,15 @@ def _write(args: argparse.Namespace, policy: Any, meta: Any, maze: Any, target: 
                 "observation": [{"name": n, "offset": o, "length": k} for n, o, k in info.observation]}
     if args.format == "table":
         from export.table import save_table, table_from_policy
-        table = table_from_policy(policy, meta, maze)
-        save_table(table, target)
-        return {"table_bytes": table.table_bytes, "maze_digest": table.maze_digest}
+        lookup = table_from_policy(policy, meta, maze)
+        save_table(lookup, target)
+        return {"table_bytes": lookup.table_bytes, "maze_digest": lookup.maze_digest}
     if args.format == "c-header":
         from export.c import header
         from export.quantise import agreement, quantise
-        from export.table import table_from_policy
+        from export.table import LookupTable, table_from_policy
         int8 = quantise(policy, tuple(meta.actions))
-        table = table_from_policy(policy, meta, maze) if maze is not None else None
+        table: LookupTable | None = table_from_policy(policy, meta, maze) if maze is not None else None
         text = header(actions=tuple(meta.actions), width=meta.width, height=meta.height, table=table,
                       maze=maze, int8=int8, comment=f"policy {args.policy}"
                       + (f", maze {args.maze} (digest {table.maze_digest})" if table is not None else ""))
