@@ -9,7 +9,8 @@ from typing import Callable
 
 from protocol.definitions import CONSTANTS
 
-RESUME = 0x01   # hello.flags bit 0
+RESUME = 0x01          # hello.flags bit 0
+RUN_UNATTENDED = 0x01  # run.flags bit 0: no host-silence stop for this run
 _MS = 1000.0
 
 
@@ -19,6 +20,8 @@ class LinkConfig:
 
     seq_bits: int = CONSTANTS["seq_bits"]
     max_window: int = CONSTANTS["max_window"]
+    # frames after a gap the MCU holds until the gap is filled (selective repeat; 0: go-back-N)
+    reorder_frames: int = CONSTANTS["reorder_frames"]
     stream_batch_max: int = CONSTANTS["stream_batch_max"]
     rto_initial: float = CONSTANTS["rto_initial_ms"] / _MS
     rto_min: float = CONSTANTS["rto_min_ms"] / _MS
@@ -31,10 +34,32 @@ class LinkConfig:
     # LinkLost after this many heartbeat intervals with no valid frame from the MCU (Klipper: 4)
     link_lost_misses: int = 4
     chunk_size: int = 200
+    # an unconfirmed stop is repeated this often, with no backoff (its own timer, not the RTO)
+    stop_retry: float = CONSTANTS["stop_retry_ms"] / _MS
+    # data timeouts double the RTO at most this many times over (1: no backoff): on a
+    # point-to-point line a loss is noise, not congestion, so waiting longer buys nothing
+    rto_backoff_max: int = 2
+    # host UART pacing: bytes/s the line carries (baud / 10), or None to write frames as soon as
+    # the windows allow. With a rate, sequenced frames are written only while at most
+    # ``tx_lead`` seconds of bytes wait in the UART, so a stop overtakes all but that.
+    tx_rate: float | None = None
+    tx_lead: float = 0.003
+    # stream frames shrink when the measured loss is high (SPEC.md section 5, frame size)
+    adaptive_frames: bool = True
+    min_stream_tail: int = 8
+    loss_waste: float = 1.0         # frames a loss costs beyond itself (resent or waiting), for sizing
+    error_window: int = 20_000     # bytes received over which the byte error rate is measured
 
     @property
     def seq_mod(self) -> int:
         return 1 << self.seq_bits
+
+    @property
+    def reorder_reach(self) -> int:
+        """How far ahead of a gap the MCU holds frames: ``reorder_frames``, but never into the
+        part of the seq space where a duplicate could hide (at most half the space less the
+        window; with 8-bit seqs always ``reorder_frames``, with the tests' 3 and 4 bits 0)."""
+        return max(0, min(self.reorder_frames, 16, self.seq_mod // 2 - self.window))
 
     @property
     def window(self) -> int:
@@ -60,8 +85,14 @@ class McuConfig:
     # ``rx_capacity`` bytes (the rest are dropped and counted as an overflow), and the MCU
     # parses ``rx_rate * elapsed`` bytes of it at every ``feed`` and ``poll``.
     rx_rate: float | None = None
-
-
+    # The UART transmit side. ``tx_rate`` (bytes/s): frames leave no faster than the line
+    # carries them, highest priority first (everything else before telemetry); None: all at
+    # once (no queue is modelled). ``tx_capacity``: bytes the transmit queue holds; telemetry
+    # that does not fit is dropped and counted (status.telemetry_dropped), and a control frame
+    # that does not fit evicts queued telemetry. A newer ack or status replaces a queued one.
+    tx_rate: float | None = None
+    tx_capacity: int = 512
+    tx_lead: float = 0.002
 
 
 class McuState(IntEnum):

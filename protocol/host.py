@@ -19,13 +19,14 @@ SPEC.md has the rules in full; in short:
 
 from __future__ import annotations
 
+import functools
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Iterable
+from typing import Callable, Iterable, Union
 
 from protocol import messages as M
-from protocol.config import RESUME, LinkConfig, McuState, seq_distance as _seq_distance
+from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuState, seq_distance as _seq_distance
 from protocol.definitions import CONSTANTS, ERROR_CODES, VERSION
 from protocol.errors import (FrameError, MessageError, OpcodeError, ProtocolTimeoutError, ResumeError,
                              VersionMismatchError)
@@ -36,6 +37,7 @@ from protocol.frames import MAX_PAYLOAD, Frame, FrameDecoder, crc32, encode_fram
 from protocol.opcodes import Motion, encode_motion, split_commands
 
 _UPLOAD_PARTS = (M.UploadBegin, M.UploadChunk, M.UploadCommit)
+_UPLOAD_IDS = tuple(part.ID for part in _UPLOAD_PARTS)
 _ERR = ERROR_CODES
 _ERR_NAME = {v: k for k, v in ERROR_CODES.items()}
 _MS = 1000.0
@@ -43,6 +45,17 @@ _FRAME_OVERHEAD = 11   # header 4, CRC 4, one COBS code byte (bodies under 254 b
 # room kept free in the MCU's RX ring for unsequenced frames: a stop, a hello and two pings
 _CONTROL_RESERVE = sum(len(encode_frame(M.to_frame(m, session=255))) for m in (
     M.Stop(255), M.Hello(VERSION, 255, 255, 255), M.Ping(0xFFFFFFFF), M.Ping(0xFFFFFFFF)))
+
+
+@functools.lru_cache(maxsize=512)
+def _best_tail(p: float, waste: float, least: int) -> int:
+    """See HostLink._adaptive_tail."""
+    overhead = _FRAME_OVERHEAD + M.Stream.DEF.fixed_size
+
+    def goodput(n: int) -> float:
+        arrives = (1.0 - p) ** (overhead + n)
+        return n / (overhead + n) * arrives / (1.0 + (1.0 - arrives) * waste)
+    return max(range(least, MAX_PAYLOAD - M.Stream.DEF.fixed_size + 1), key=goodput)
 
 
 def _one_command(command: Motion | bytes) -> bytes:
@@ -57,6 +70,37 @@ def _one_command(command: Motion | bytes) -> bytes:
     return parts[0]
 
 
+class RttEstimator:
+    """Round-trip time and the retransmission timeout (RFC 6298 smoothing, clamped to
+    ``rto_min .. rto_max``), with a backoff factor the caller doubles on a timeout."""
+
+    __slots__ = ("config", "srtt", "rttvar", "base", "backoff")
+
+    def __init__(self, config: LinkConfig) -> None:
+        self.config = config
+        self.srtt: float | None = None
+        self.rttvar = 0.0
+        self.base = config.rto_initial
+        self.backoff = 1
+
+    def sample(self, rtt: float) -> None:
+        if self.srtt is None:
+            self.srtt, self.rttvar = rtt, rtt / 2
+        else:
+            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt)
+            self.srtt = 0.875 * self.srtt + 0.125 * rtt
+        self.base = min(max(self.srtt + 4 * self.rttvar, self.config.rto_min), self.config.rto_max)
+
+    @property
+    def smoothed(self) -> float:
+        """srtt, or rto_min before the first sample."""
+        return self.srtt if self.srtt is not None else self.config.rto_min
+
+    @property
+    def rto(self) -> float:
+        return min(self.base * self.backoff, self.config.rto_max)
+
+
 class HostState(StrEnum):
     """Where the host's handshake stands (a StrEnum: compares equal to its value)."""
 
@@ -69,20 +113,21 @@ class HostState(StrEnum):
 class _Run:
     request: int
     program_crc: int
+    flags: int = 0
     started: bool = False
-
-
 
 
 @dataclass(slots=True)
 class _InFlight:
     seq: int
-    message: object
+    message: M.Message
     wire: bytes
     sent_at: float
     commands: int
     first_end: int                 # host byte position after the first transmission
     retransmitted: bool = False
+    held: bool = False             # the MCU reported it holds this frame (selective repeat)
+    due: bool = False              # waiting to be resent
     run: _Run | None = None        # the run request this frame carries
 
 
@@ -96,6 +141,11 @@ class _Upload:
     program: bytes
 
 
+# what the outbox holds: stream commands up to an index, an upload (expanded into its parts
+# when it reaches the head), its parts, and run requests
+_Outgoing = Union[_StreamTo, _Upload, _Run, M.UploadBegin, M.UploadChunk, M.UploadCommit]
+
+
 
 class HostLink:
     """The host's half: queue commands, uploads and stops; feed it bytes; poll it on a timer."""
@@ -107,28 +157,38 @@ class HostLink:
         self._next_session = (first_session - 1) % 255 + 1
         self._my_sessions: set[int] = set()
         self._resume = False
-        self.identify: object | None = None
+        self.identify: M.Identify | None = None
         self._decoder = FrameDecoder()
         self._commands: deque[bytes] = deque()  # commands from index self._base on
         self._base = 0
         self.executed = 0                      # stream index of the next command to execute
         self.sent_index = 0                    # next command index to put into a frame
         self.queued_index = 0                  # index after the last queued command
-        self._outbox: deque[object] = deque()
+        self._outbox: deque[_Outgoing] = deque()
         self._inflight: deque[_InFlight] = deque()
         self._next_seq = 0
-        self._srtt: float | None = None
-        self._rttvar = 0.0
-        self._rto = config.rto_initial
-        self._backoff = 1
+        self.rtt = RttEstimator(config)
         self._last_nak: tuple[int, float] | None = None
         self._timer_at = 0.0
         self._hello_at = -1e18
         self._hello_tries = 0
         self._last_ping = -1e18
+        # stop: the request number stop() returns (and Stopped names), and the id on the wire,
+        # chosen unlike the last stop id the MCU reported so that an old status cannot confirm it
         self._stop_id = 0
+        self._stop_wire = 0
         self._stop_pending = False
         self._stop_sent_at = -1e18
+        self._stop_id_known = False            # the MCU's last_stop_id was known when it was chosen
+        self._mcu_stop_id: int | None = None   # last_stop_id of the latest status
+        # host-side UART pacing (LinkConfig.tx_rate): when the bytes written so far leave the wire
+        self._line_free_at = -1e18
+        self._now = 0.0
+        # adaptive stream frames: retransmission rounds per new frame, smoothed, and frame size
+        # byte error rate measured on the line from the MCU (bad pieces per byte received),
+        # decayed so that it follows a changing line; a UART's two directions share the noise
+        self._rx_bytes = 0.0
+        self._rx_bad = 0.0
         self._boot_count: int | None = None
         self._uploading: _Upload | None = None
         # RX byte window: every byte sent counts until a reply proves the MCU consumed it (or
@@ -136,10 +196,10 @@ class HostLink:
         self._tx_pos = 0                       # bytes this host has put on the wire
         self._floor = 0                        # bytes proven consumed (or lost) by the MCU
         self._ping_marks: dict[int, int] = {}  # ping stamp -> byte position after it
+        self._ping_times: dict[int, float] = {}  # ping stamp -> when it was sent (RTT samples)
         self._hello_marks: dict[int, int] = {}  # session -> position after its first hello
         self._stop_marks: dict[int, int] = {}  # stop id -> position after its first stop
         self._stamp = 0
-        self._resend = 0                       # in-flight frames from this index on await resend
         self._probe_at = -1e18
         self._run_requests = 0
         self._last_rx: float | None = None     # when the last valid MCU frame arrived
@@ -180,19 +240,38 @@ class HostLink:
         """Queue a program upload (begin, chunks, commit); ProgramStored reports success."""
         self._outbox.append(_Upload(bytes(program)))
 
-    def run(self, program_crc: int) -> int:
+    def run(self, program_crc: int, *, unattended: bool = False) -> int:
         """Queue a run of the stored program; returns the request id that RunStarted,
-        RunFinished, RunFailed and RunLost name."""
+        RunFinished, RunFailed and RunLost name. The MCU stops the run when the host falls
+        silent for host_timeout (as in stream mode) unless ``unattended``."""
         self._run_requests += 1
-        self._outbox.append(_Run(self._run_requests, program_crc))
+        self._outbox.append(_Run(self._run_requests, program_crc, RUN_UNATTENDED if unattended else 0))
         return self._run_requests
 
     def stop(self) -> int:
-        """Stop now: overtakes everything queued; discards the commands not yet executed."""
-        self._stop_id = self._stop_id % 255 + 1
+        """Stop now: overtakes everything queued; discards the commands not yet executed.
+        Returns the request number that Stopped names. The stop is repeated every
+        ``stop_retry`` until the MCU's answer to it arrives (or a reset is detected)."""
+        self._stop_id += 1
         self._stop_pending = True
         self._stop_sent_at = -1e18
+        self._choose_stop_wire()
         return self._stop_id
+
+    def _choose_stop_wire(self) -> None:
+        """A wire id (1..255) the MCU cannot report before it has acted on this stop: unlike
+        the last stop id it reported. If none was reported yet, the first status tells."""
+        wire = self._stop_wire % 255 + 1
+        if wire == self._mcu_stop_id:
+            wire = wire % 255 + 1
+        self._stop_wire = wire
+        self._stop_id_known = self._mcu_stop_id is not None
+        self._stop_sent_at = -1e18
+
+    @property
+    def stop_pending(self) -> bool:
+        """A stop was asked for and the MCU has not yet confirmed it."""
+        return self._stop_pending
 
     @property
     def pending(self) -> int:
@@ -201,7 +280,8 @@ class HostLink:
 
     @property
     def rto(self) -> float:
-        return min(self._rto * self._backoff, self.config.rto_max)
+        """The data retransmission timeout now (backoff included)."""
+        return self.rtt.rto
 
     @property
     def rx_outstanding(self) -> int:
@@ -213,7 +293,14 @@ class HostLink:
         """Put ``wire`` on the wire after ``out``; returns the byte position after it."""
         out += wire
         self._tx_pos += len(wire)
+        if self.config.tx_rate is not None:
+            self._line_free_at = max(self._line_free_at, self._now) + len(wire) / self.config.tx_rate
         return self._tx_pos
+
+    def _line_ready(self) -> bool:
+        """Sequenced frames go out only while the UART has at most ``tx_lead`` seconds of bytes
+        queued, so that a stop waits behind at most that and one frame (LinkConfig.tx_rate)."""
+        return self.config.tx_rate is None or self._line_free_at - self._now <= self.config.tx_lead
 
     def _prove(self, position: int) -> None:
         """A reply shows the MCU consumed every byte before ``position`` (its ring is FIFO)."""
@@ -225,21 +312,31 @@ class HostLink:
 
     def _data_limit(self) -> int:
         """Bytes sequenced frames may occupy: the advertised ring less room for control frames."""
-        rx = self.identify.rx_capacity  # type: ignore[union-attr]
+        assert self.identify is not None
+        rx = self.identify.rx_capacity
         return max(rx - _CONTROL_RESERVE, rx // 2)
 
     def _fits(self, size: int) -> bool:
         outstanding = self.rx_outstanding
-        return outstanding + size <= self._data_limit() or (outstanding == 0 and size <= self.identify.rx_capacity)  # type: ignore[union-attr]
+        assert self.identify is not None
+        return outstanding + size <= self._data_limit() or (outstanding == 0 and size <= self.identify.rx_capacity)
 
     # ---- the machine ----------------------------------------------------------------------
 
-    def feed(self, data: bytes, now: float) -> tuple[bytes, list[object]]:
-        events: list[object] = []
+    def feed(self, data: bytes, now: float) -> tuple[bytes, list[Event]]:
+        """Bytes that arrived from the MCU at ``now``: returns the bytes to send at once and the
+        events they caused. Bad frames are counted (``stats``) and otherwise ignored."""
+        self._now = now
+        events: list[Event] = []
         out = bytearray()
+        if self._rx_bytes > self.config.error_window:      # decay: recent bytes count most
+            self._rx_bytes /= 2
+            self._rx_bad /= 2
+        self._rx_bytes += len(data)
         for item in self._decoder.feed(data):
             if isinstance(item, FrameError):
                 self.stats["bad_frames"] += 1
+                self._rx_bad += 1
                 continue
             try:
                 message = M.from_frame(item)
@@ -255,28 +352,44 @@ class HostLink:
         out += self._pump(now, events)
         return bytes(out), events
 
-    def poll(self, now: float) -> tuple[bytes, list[object]]:
-        events: list[object] = []
+    def poll(self, now: float) -> tuple[bytes, list[Event]]:
+        """Advance to ``now`` (call it every few ms): returns the bytes due (hellos, pings,
+        stops, new and retransmitted frames) and the events of timers that ran out."""
+        self._now = now
+        events: list[Event] = []
         return self._pump(now, events), events
 
-    def _handle(self, frame: Frame, message: object, now: float, events: list[object], out: bytearray) -> None:
+    def _handle(self, frame: Frame, message: M.Message, now: float, events: list[Event], out: bytearray) -> None:
         if isinstance(message, M.Identify):
             self._on_identify(message, now, events)
             return
         if isinstance(message, M.ResetNotice):
-            self._on_boot(message.boot_count, events)
+            self._on_boot(message.boot_count, events, message.executed)
             self._note_executed(message.executed, events, retained_session=message.retained_session)
             return
         if isinstance(message, M.Status):
+            if message.stamp in self._ping_times:
+                # a unique stamp: an RTT sample with no retransmission ambiguity (go-back-N at
+                # high loss retransmits nearly every frame, and Karn's rule then samples none).
+                # A periodic status repeats the last stamp, so a late echo is no sample.
+                rtt = now - self._ping_times.pop(message.stamp)
+                if rtt < self.config.status_interval / 4:
+                    self.rtt.sample(rtt)
             if message.stamp in self._ping_marks:
                 self._prove(self._ping_marks[message.stamp])
             if message.last_stop_id in self._stop_marks:
                 self._prove(self._stop_marks[message.last_stop_id])
             if self._boot_count is not None and message.boot_count > self._boot_count:
-                self._on_boot(message.boot_count, events)
+                self._on_boot(message.boot_count, events, message.executed)
                 return
-            if self._stop_pending and message.last_stop_id == self._stop_id:
-                self._stop_done(message.executed, events)
+            self._mcu_stop_id = message.last_stop_id
+            if self._stop_pending:
+                if message.last_stop_id != self._stop_wire:
+                    self._stop_id_known = True     # from now on our id in a status is our answer
+                elif self._stop_id_known:
+                    self._stop_done(message.executed, events)
+                else:                              # maybe an older host's stop: ask again, unmistakably
+                    self._choose_stop_wire()
             if frame.session == self.session and self.session:
                 self._runs_state(message.state, events)
             if frame.session == 0 or frame.session != self.session:
@@ -288,6 +401,12 @@ class HostLink:
                 return
             self._on_ack(message.ack_seq, now, events)
             self._note_executed(message.executed, events)
+            # fast retransmit: a status sent after the oldest frame in flight should have arrived
+            # still expects it, so it (or its nak) was lost: no need to wait for the timer
+            if self._inflight and self._inflight[0].seq == message.ack_seq:
+                guard = 1.5 * self.rtt.smoothed
+                if now - self._inflight[0].sent_at > guard:
+                    self._on_nak(message.ack_seq, now, out)
             return
         if frame.session != self.session or self.session == 0:
             if self.state is HostState.CONNECTED and isinstance(message, M.Nak) and (
@@ -297,12 +416,14 @@ class HostLink:
             return
         if isinstance(message, M.Ack):
             self._on_ack(message.ack_seq, now, events)
+            self._mark_held(message.ack_seq, message.held)
             self._note_executed(message.executed, events)
         elif isinstance(message, M.Nak):
             self.stats["naks"] += 1
             if message.code == _ERR["no_session"]:
                 self._lose_session("MCU has no session", events)
             else:
+                self._mark_held(message.expected_seq, message.held)
                 self._on_nak(message.expected_seq, now, out)
         elif isinstance(message, M.Telemetry):
             if message.source == 1 and self._runs and not self._runs[0].started:
@@ -313,8 +434,12 @@ class HostLink:
             self._uploading = None
             events.append(ProgramStored(message.length, message.crc))
         elif isinstance(message, M.Error):
-            if message.code in (_ERR["upload_crc_mismatch"], _ERR["upload_bad_offset"],
-                                _ERR["upload_too_large"], _ERR["upload_incomplete"], _ERR["upload_not_begun"]):
+            upload_failed = message.code in (_ERR["upload_crc_mismatch"], _ERR["upload_bad_offset"],
+                                             _ERR["upload_too_large"], _ERR["upload_incomplete"],
+                                             _ERR["upload_not_begun"])
+            if upload_failed or (message.code == _ERR["busy"] and message.ref_msg in _UPLOAD_IDS):
+                if self._uploading is not None:   # the rest of it can only fail too: drop it
+                    self._outbox = deque(i for i in self._outbox if not isinstance(i, _UPLOAD_PARTS))
                 self._uploading = None
             if message.ref_msg == M.Run.ID and self._runs and not self._runs[-1].started:
                 run = self._runs.pop()
@@ -323,7 +448,7 @@ class HostLink:
 
     # ---- handshake, reset and resume ------------------------------------------------------
 
-    def _begin_handshake(self, *, resume: bool, events: list[object] | None = None) -> None:
+    def _begin_handshake(self, *, resume: bool, events: list[Event] | None = None) -> None:
         for item in self._inflight:
             if item.run is not None:   # it may or may not have arrived: never resent blindly
                 self._lost(events, item.run, "unacked", "session changed before the run was acknowledged")
@@ -335,31 +460,32 @@ class HostLink:
         self._hello_at = -1e18
         self._hello_tries = 0
         self._inflight.clear()
-        self._resend = 0
         self._next_seq = 0
 
-    def _on_identify(self, identify: object, now: float, events: list[object]) -> None:
+    def _on_identify(self, identify: M.Identify, now: float, events: list[Event]) -> None:
         if self.state is not HostState.HANDSHAKING:
             return
-        if identify.version != VERSION:  # type: ignore[attr-defined]
-            raise VersionMismatchError(VERSION, identify.version)  # type: ignore[attr-defined]
-        if identify.session != self.session:  # type: ignore[attr-defined]
+        if identify.version != VERSION or identify.protocol_major != CONSTANTS["protocol_major"]:
+            raise VersionMismatchError(VERSION, identify.version)
+        if identify.session != self.session:
             return
         if self.session in self._hello_marks:
             self._prove(self._hello_marks[self.session])
-        executed = identify.executed  # type: ignore[attr-defined]
+        if self._hello_tries == 1 and self.rtt.srtt is None:
+            self.rtt.sample(now - self._hello_at)     # the first RTT sample: an unrepeated hello
+        executed = identify.executed
         if self._resume:
-            if identify.retained_session not in self._my_sessions:  # type: ignore[attr-defined]
+            if identify.retained_session not in self._my_sessions:
                 raise ResumeError("the MCU rebooted without its retained executed count "
-                                  f"(session {identify.retained_session}); cannot tell which commands ran")  # type: ignore[attr-defined]
+                                  f"(session {identify.retained_session}); cannot tell which commands ran")
             if executed < self.executed or executed > self.sent_index:
                 raise ResumeError(f"the MCU says {executed} commands ran; host knows {self.executed}..{self.sent_index}")
         self.identify = identify
-        if self._boot_count is not None and identify.boot_count > self._boot_count:  # type: ignore[attr-defined]
-            events.append(McuReset(identify.boot_count))  # type: ignore[attr-defined]
+        if self._boot_count is not None and identify.boot_count > self._boot_count:
+            events.append(McuReset(identify.boot_count, identify.executed))
             self._reset_seen = True
             self._runs_reset(events)            # a reset seen first as a lost session
-        self._boot_count = identify.boot_count  # type: ignore[attr-defined]
+        self._boot_count = identify.boot_count
         self.state = HostState.CONNECTED
         self._note_executed(executed, events)
         self._rewind_to_executed(events)
@@ -368,10 +494,9 @@ class HostLink:
         self._last_rx = now                    # from here on, silence means a lost link
         events.append(Connected(identify, self._resume))
 
-    def _rewind_to_executed(self, events: list[object]) -> None:
+    def _rewind_to_executed(self, events: list[Event]) -> None:
         """Forget everything in flight; resend commands from the executed index on."""
         self._inflight.clear()
-        self._resend = 0
         self._next_seq = 0
         self.sent_index = self.executed
         if self.queued_index > self.sent_index and not any(isinstance(i, _StreamTo) for i in self._outbox):
@@ -384,13 +509,13 @@ class HostLink:
             self._outbox.appendleft(self._uploading)
             self._uploading = None
 
-    def _on_boot(self, boot_count: int, events: list[object]) -> None:
+    def _on_boot(self, boot_count: int, events: list[Event], executed: int | None = None) -> None:
         if self._boot_count is not None and boot_count <= self._boot_count:
             return
         if self._boot_count is None and self.state is not HostState.CONNECTED:
             return
         self._boot_count = boot_count
-        events.append(McuReset(boot_count))
+        events.append(McuReset(boot_count, executed))
         self._reset_seen = True
         self._runs_reset(events)
         if self._stop_pending:
@@ -398,17 +523,17 @@ class HostLink:
         if self.identify is not None:
             self._begin_handshake(resume=True, events=events)
 
-    def _lost(self, events: list[object] | None, run: _Run, stage: str, reason: str) -> None:
+    def _lost(self, events: list[Event] | None, run: _Run, stage: str, reason: str) -> None:
         if events is not None:
             events.append(RunLost(run.request, run.program_crc, stage, reason))
 
-    def _runs_reset(self, events: list[object]) -> None:
+    def _runs_reset(self, events: list[Event]) -> None:
         """A reset ends every program run: report each one the host was following."""
         for run in self._runs:
             self._lost(events, run, "running" if run.started else "acked", "MCU reset")
         self._runs.clear()
 
-    def _runs_state(self, state: int, events: list[object]) -> None:
+    def _runs_state(self, state: int, events: list[Event]) -> None:
         if not self._runs:
             return
         run = self._runs[0]
@@ -419,13 +544,13 @@ class HostLink:
             self._runs.pop(0)
             events.append(RunFinished(run.request, run.program_crc))
 
-    def _lose_session(self, reason: str, events: list[object]) -> None:
+    def _lose_session(self, reason: str, events: list[Event]) -> None:
         events.append(SessionLost(reason))
         if self._stop_pending:
             return
         self._begin_handshake(resume=True, events=events)
 
-    def _stop_done(self, executed: int, events: list[object]) -> None:
+    def _stop_done(self, executed: int, events: list[Event]) -> None:
         self._stop_pending = False
         self._note_executed(executed, events)
         discarded = self.queued_index - self.executed
@@ -440,7 +565,6 @@ class HostLink:
             self._lost(events, run, "running" if run.started else "acked", "stopped")
         self._runs.clear()
         self._inflight.clear()
-        self._resend = 0
         events.append(Stopped(self._stop_id, self.executed, discarded))
         self.session = 0
         self.state = HostState.IDLE
@@ -449,7 +573,7 @@ class HostLink:
 
     # ---- acks and retransmission ----------------------------------------------------------
 
-    def _note_executed(self, executed: int, events: list[object], retained_session: int | None = None) -> None:
+    def _note_executed(self, executed: int, events: list[Event], retained_session: int | None = None) -> None:
         if retained_session is not None and retained_session not in self._my_sessions:
             return
         executed = min(executed, self.sent_index if self.state is HostState.CONNECTED else self.queued_index)
@@ -460,7 +584,7 @@ class HostLink:
                 self._commands.popleft()
                 self._base += 1
 
-    def _on_ack(self, ack_seq: int, now: float, events: list[object]) -> None:
+    def _on_ack(self, ack_seq: int, now: float, events: list[Event]) -> None:
         if not self._inflight:
             return
         mod = self.config.seq_mod
@@ -468,28 +592,37 @@ class HostLink:
         if count == 0 or count > len(self._inflight):
             return
         newest = None
+        clean = True                 # no frame of this ack waited for a retransmission
         for _ in range(count):
             newest = self._inflight.popleft()
+            clean = clean and not newest.retransmitted and not newest.held
             if newest.run is not None:
                 self._runs.append(newest.run)
         assert newest is not None
-        self._resend = max(0, self._resend - count)
         # some copy of ``newest`` was consumed, so everything before its first copy was too
         self._prove(newest.first_end)
-        if not newest.retransmitted:
-            self._sample_rtt(now - newest.sent_at)
-        self._backoff = 1
+        if clean:   # Karn: a frame held behind a gap, or after a resent one, measures the loss
+            self.rtt.sample(now - newest.sent_at)
+        self.rtt.backoff = 1
         self._timer_at = now   # RFC 6298 5.3: restart the timer when new data is acknowledged
 
-    def _sample_rtt(self, rtt: float) -> None:
-        if self._srtt is None:
-            self._srtt, self._rttvar = rtt, rtt / 2
-        else:
-            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
-            self._srtt = 0.875 * self._srtt + 0.125 * rtt
-        self._rto = min(max(self._srtt + 4 * self._rttvar, self.config.rto_min), self.config.rto_max)
+    def _mark_held(self, expected: int, mask: int) -> None:
+        """Frames the MCU reports holding after the gap at ``expected`` need no resend."""
+        if not mask:
+            return
+        mod = self.config.seq_mod
+        for item in self._inflight:
+            ahead = _seq_distance(expected, item.seq, mod)
+            if 1 <= ahead <= 16 and mask >> (ahead - 1) & 1:
+                item.held = True
+
+    @property
+    def byte_error_rate(self) -> float:
+        """Bad frames per byte received from the MCU, recent bytes weighted most."""
+        return self._rx_bad / self._rx_bytes if self._rx_bytes else 0.0
 
     def _on_nak(self, expected: int, now: float, out: bytearray) -> None:
+        """Go back to ``expected``: a nak named it, or a status showed nothing after it arrived."""
         if not self._inflight:
             return
         mod = self.config.seq_mod
@@ -501,46 +634,64 @@ class HostLink:
             self._prove(item.first_end)
             if item.run is not None:
                 self._runs.append(item.run)
-        self._resend = max(0, self._resend - count)
-        guard = self._srtt if self._srtt is not None else self.config.rto_min
+        guard = self.rtt.smoothed
         if self._last_nak and self._last_nak[0] == expected and now - self._last_nak[1] < guard:
             return
         self._last_nak = (expected, now)
+        # selective repeat: resend every frame in flight the MCU does not hold (measured: waiting
+        # for frames that may still be on their way costs more timeouts than resending them)
         self._retransmit(now, out)
 
-    def _retransmit(self, now: float, out: bytearray) -> None:
-        """Go back N: resend everything in flight, as far as the RX byte window allows now;
-        the rest follows (in order, before any new frame) as replies free room."""
+    def _retransmit(self, now: float, out: bytearray,
+                    which: Callable[[int, _InFlight], bool] = lambda i, item: True) -> None:
+        """Resend the frames in flight that ``which`` picks and the MCU does not hold, as far
+        as the RX byte window allows now; the rest follow (in order, before any new frame) as
+        replies free room."""
         self._timer_at = now
-        self._resend = 0
+        for i, item in enumerate(self._inflight):
+            if which(i, item) and not item.held:
+                item.due = True
         self._resend_some(now, out)
 
+    @property
+    def _resend_pending(self) -> bool:
+        return any(item.due for item in self._inflight)
+
     def _resend_some(self, now: float, out: bytearray) -> None:
-        while self._resend < len(self._inflight):
-            item = self._inflight[self._resend]
+        for item in self._inflight:
+            if not self._line_ready():
+                return
+            if not item.due:
+                continue
+            if item.held:                      # the MCU has it after all
+                item.due = False
+                continue
             if not self._fits(len(item.wire)):
                 return
             self._emit(out, item.wire)
             item.sent_at = now
             item.retransmitted = True
-            self._resend += 1
+            item.due = False
             self.stats["retransmits"] += 1
 
     # ---- output ---------------------------------------------------------------------------
 
-    def _pump(self, now: float, events: list[object]) -> bytes:
+    def _pump(self, now: float, events: list[Event]) -> bytes:
         out = bytearray()
         cfg = self.config
         if (self.link_up and self._last_rx is not None
                 and now - self._last_rx >= cfg.link_lost_misses * cfg.heartbeat_interval):
             self.link_up = False
             events.append(LinkLost(now - self._last_rx))
-        if self._stop_pending and now - self._stop_sent_at >= self.rto:
-            end = self._emit(out, encode_frame(M.to_frame(M.Stop(self._stop_id), session=self.session)))
-            self._stop_marks.setdefault(self._stop_id, end)
-            self._stop_sent_at = now
+        if self._stop_pending and now - self._stop_sent_at >= cfg.stop_retry:
+            wire = encode_frame(M.to_frame(M.Stop(self._stop_wire), session=self.session))
+            # never more than the ring holds: a stop copy that would overflow it waits for a reply
+            if self.identify is None or self.rx_outstanding + len(wire) <= self.identify.rx_capacity:
+                end = self._emit(out, wire)
+                self._stop_marks.setdefault(self._stop_wire, end)
+                self._stop_sent_at = now
         if self.state is HostState.HANDSHAKING:
-            if now - self._hello_at >= min(cfg.rto_initial * 2 ** min(self._hello_tries, 8), cfg.rto_max):
+            if now - self._hello_at >= cfg.rto_initial:
                 if cfg.handshake_attempts is not None and self._hello_tries >= cfg.handshake_attempts:
                     raise ProtocolTimeoutError(f"no identify after {self._hello_tries} hellos")
                 flags = RESUME if self._resume else 0
@@ -554,16 +705,18 @@ class HostLink:
             return bytes(out)
         if self._inflight and now - self._timer_at >= self.rto:
             self.stats["timeouts"] += 1
-            self._backoff = min(self._backoff * 2, 64)
+            self.rtt.backoff = min(self.rtt.backoff * 2, cfg.rto_backoff_max)
             self._retransmit(now, out)
         else:
             self._resend_some(now, out)
-        blocked = self._resend < len(self._inflight)
-        if not self._stop_pending and not blocked:
+        pending = self._resend_pending
+        blocked = pending and self._line_ready()
+        if not self._stop_pending and not pending:
             blocked = self._fill_window(now, out)
         # window blocked by bytes no reply has accounted for (lost on the line, or the MCU is
         # slow): a ping probes, its status echo proves everything before it consumed
-        probe = blocked and self.rx_outstanding > 0 and now - self._probe_at >= self.rto
+        probe_every = self.config.rto_min
+        probe = blocked and self.rx_outstanding > 0 and now - self._probe_at >= probe_every
         if probe or now - self._last_ping >= cfg.heartbeat_interval:
             self._ping(now, out)
             if probe:
@@ -575,28 +728,32 @@ class HostLink:
         self._stamp = max(int(now * _MS), self._stamp + 1) & 0xFFFFFFFF or 1
         end = self._emit(out, encode_frame(M.to_frame(M.Ping(self._stamp), session=self.session)))
         self._ping_marks[self._stamp] = end
+        if len(self._ping_times) > 16:
+            self._ping_times.clear()
+        self._ping_times[self._stamp] = now
         self._last_ping = now
 
     def _fill_window(self, now: float, out: bytearray) -> bool:
         """Send new sequenced frames; True when the RX byte window (not credit) stopped it."""
         ident = self.identify
         assert ident is not None
-        while self._outbox and len(self._inflight) < self.config.window:
+        while self._outbox and len(self._inflight) < self.config.window and self._line_ready():
             head = self._outbox[0]
+            message: M.Message
             if isinstance(head, _StreamTo):
-                message, count = self._next_batch(head.end, ident)
-                if message is None:
+                batch, count = self._next_batch(head.end, ident)
+                if batch is None:
                     return False
+                message = batch
             elif isinstance(head, _Upload):
                 self._outbox.popleft()
                 self._uploading = head
                 self._expand_upload(head)
                 continue
             elif isinstance(head, _Run):
-                message, count = M.Run(head.program_crc), 0
+                message, count = M.Run(head.program_crc, head.flags), 0
             else:
                 message, count = head, 0
-            assert isinstance(message, M.Message)
             wire = encode_frame(M.to_frame(message, seq=self._next_seq, session=self.session))
             if not self._fits(len(wire)):
                 return True
@@ -611,14 +768,13 @@ class HostLink:
             end = self._emit(out, wire)
             self._inflight.append(_InFlight(self._next_seq, message, wire, now, count, end,
                                             run=head if isinstance(head, _Run) else None))
-            self._resend = len(self._inflight)
             self._next_seq = (self._next_seq + 1) % self.config.seq_mod
             self.stats["sent_frames"] += 1
         return False
 
-    def _next_batch(self, end: int, ident: object) -> tuple[object | None, int]:
-        credit = ident.stream_capacity - (self.sent_index - self.executed)  # type: ignore[attr-defined]
-        room = self._tail_room(M.Stream)
+    def _next_batch(self, end: int, ident: M.Identify) -> tuple[M.Stream | None, int]:
+        credit = ident.stream_capacity - (self.sent_index - self.executed)
+        room = min(self._tail_room(M.Stream), self._adaptive_tail())
         body = bytearray()
         index = self.sent_index
         while index < end and index - self.sent_index < min(credit, self.config.stream_batch_max):
@@ -631,14 +787,25 @@ class HostLink:
             return None, 0
         return M.Stream(self.sent_index, bytes(body)), index - self.sent_index
 
-    def _tail_room(self, cls: object) -> int:
+    def _adaptive_tail(self) -> int:
+        """Command bytes per stream frame that maximise goodput at the measured byte error
+        rate p (``byte_error_rate``, measured on frames from the MCU): a frame of L = O + n
+        wire bytes (O: frame overhead) carrying n command bytes arrives with s = (1 - p)**L,
+        and under go-back-N each loss also costs about ``loss_waste`` frames already sent
+        behind it, so n maximises n / L * s / (1 + (1 - s) * loss_waste)."""
+        p = self.byte_error_rate
+        if not self.config.adaptive_frames or p < 1e-4:
+            return MAX_PAYLOAD
+        return _best_tail(round(min(p, 0.5), 4), self.config.loss_waste, self.config.min_stream_tail)
+
+    def _tail_room(self, cls: type[M.Message]) -> int:
         """Tail bytes a frame of ``cls`` may carry so that the frame fits the byte window."""
-        fixed = cls.DEF.fixed_size  # type: ignore[attr-defined]
+        fixed = cls.DEF.fixed_size
         return min(MAX_PAYLOAD - fixed, self._data_limit() - fixed - _FRAME_OVERHEAD)
 
     def _expand_upload(self, upload: _Upload) -> None:
         program, size = upload.program, max(1, min(self.config.chunk_size, self._tail_room(M.UploadChunk)))
-        items: list[object] = [M.UploadBegin(len(program), crc32(program))]
+        items: list[_Outgoing] = [M.UploadBegin(len(program), crc32(program))]
         items += [M.UploadChunk(o, program[o:o + size]) for o in range(0, len(program), size)]
         items.append(M.UploadCommit(crc32(program)))
         for item in reversed(items):

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import add_json_argument
+from micromouse.options import add_json_argument, plain
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("emulate", help="serve the mock MCU on a pty or a TCP port",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("maze", metavar="MAZE", help="maze file the emulated mouse drives in")
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)")
@@ -32,7 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="mean seconds between random warm resets (default: 0, none)")
     parser.add_argument("--rx-rate", type=float, default=None, metavar="BYTES_PER_S",
                         help="how fast the board drains its RX ring (default: twice the line rate)")
-    parser.add_argument("--program-capacity", type=int, default=4096, metavar="BYTES")
+    parser.add_argument("--program-capacity", type=int, default=4096, metavar="BYTES",
+                        help="bytes the program store holds (default: 4096)")
+    parser.add_argument("--no-telemetry", action="store_true",
+                        help="send no telemetry (the downlink then carries only acks and status)")
     parser.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds")
     add_json_argument(parser)
     parser.set_defaults(func=run)
@@ -40,6 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import signal
     import sys
     import time
 
@@ -53,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
         raise BadLinkURL("--faults must be in 0..1")
     maze = load_maze(args.maze)
     config = EmulatorConfig(seed=args.seed, baud=args.baud, faults=args.faults, resets=args.resets,
-                            rx_rate=args.rx_rate, program_capacity=args.program_capacity)
+                            rx_rate=args.rx_rate, program_capacity=args.program_capacity,
+                            telemetry=not args.no_telemetry)
     emulator = Emulator(maze, load_truth(args.truth), config)
     endpoint: PtyEndpoint | TcpEndpoint
     if args.pty:
@@ -73,6 +78,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"emulating {args.maze} on {port} at {args.baud} baud (Ctrl-C to end)")
     sys.stdout.flush()
+    def interrupted(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupted)   # a service manager's stop ends it like Ctrl-C
     server.start()
     try:
         end = None if args.seconds is None else time.monotonic() + args.seconds
