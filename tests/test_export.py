@@ -67,7 +67,7 @@ def test_onnx_file_is_one_opset18_graph_with_dynamic_batch_and_metadata(small) -
     assert props["actions"] == " ".join(meta.actions) and (props["width"], props["height"]) == ("6", "6")
     assert props["timing"] == "classic" and props["profile"] == "pivot"
     assert [f["name"] for f in json.loads(props["observation"])][:2] == ["cell", "heading"]
-    assert printed["format"] == "onnx" and printed["bytes"] == out.stat().st_size and printed["opset"] >= 18
+    assert printed["format"] == "onnx" and printed["file_bytes"] == out.stat().st_size and printed["opset"] >= 18
     assert printed["crc32"].startswith("0x") and printed["size"] == [6, 6]
 
 
@@ -230,7 +230,7 @@ def test_export_program_streams_to_the_emulator_and_reaches_the_goal(big, folder
     printed = json.loads(capsys.readouterr().out)
     file = load_program_file(out)
     assert file.planner == "rl" and file.maze_digest == maze_digest(load_maze(maze_path))
-    assert printed["program"] == file.program.text and printed["bytes"] == out.stat().st_size
+    assert printed["program"] == file.program.text and printed["file_bytes"] == out.stat().st_size
     # the same file as `plan --planner rl -o` writes through the plan facade's outcome
     from export.program import dumps_program_file, program_file_from_plan
     from planner.rl.plan import plan_rl
@@ -251,7 +251,7 @@ def test_export_cli_writes_table_and_header_and_refuses_bad_requests(big, folder
     table = folder / "cli.mmlt"
     assert main(["export", name, "--format", "table", "--maze", str(maze_path), "-o", str(table), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
-    assert printed["table_bytes"] == 1024 and printed["bytes"] == table.stat().st_size
+    assert printed["table_bytes"] == 1024 and printed["file_bytes"] == table.stat().st_size
     load_table(table, maze=load_maze(maze_path))
     header = folder / "cli.h"
     assert main(["export", name, "--format", "c-header", "-o", str(header)]) == 0

@@ -10,7 +10,7 @@ header with the int8 network and an integer-only inference routine, plus the --m
 table when a maze is given (.h). program: the policy's rollout on the --maze maze as a program
 file for micromouse flash / stream.
 
---json prints what was written: format, output, bytes, crc32 (of the file), policy, maze,
+--json prints what was written: format, output, file_bytes, crc32 (of the file), policy, maze,
 size, actions, timing, profile, and per format the graph's opset and iterations, the table's
 table_bytes and maze_digest, the header's int8 agreement, or the program and its predicted
 time_s.
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as error:
         raise write_failed(args.output, error) from None
     data = target.read_bytes()
-    result["bytes"] = len(data)
+    result["file_bytes"] = len(data)
     result["crc32"] = f"0x{zlib.crc32(data) & 0xFFFFFFFF:08x}"
     if args.json:
         print_json(result)
@@ -113,5 +113,5 @@ def _write(args: argparse.Namespace, policy: Any, meta: Any, maze: Any, target: 
     from export.rollout import rollout_program_file
     file = rollout_program_file(maze, args.maze, args.policy, timing=args.timing)
     save_program_file(target, file)
-    return {"planner": "rl", "program": file.program.text, "commands": len(file.program),
+    return {"planner": "rl", "program": file.program.text, "commands": len(file.program), "bytes": file.program.size,
             "time_s": file.predicted_s, "timing": file.timing}
