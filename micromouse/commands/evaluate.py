@@ -23,7 +23,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
 
 if TYPE_CHECKING:
     from planner.maze import Maze
@@ -34,7 +34,7 @@ REFERENCE_AGENTS = ("random", "bfs-greedy", "oracle")
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("evaluate", help="a trained policy against BFS and the fastest planner",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("policy", metavar="POLICY",
                         help="general, a policy .pt file, or random / bfs-greedy / oracle")
     parser.add_argument("mazes", metavar="MAZE", nargs="+", help="maze files")

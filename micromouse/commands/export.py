@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     if args.no_logits and args.format != "onnx":
         raise PolicyError("--no-logits is for --format onnx only")
     agent, meta = load_agent(args.policy)
-    policy: Any = agent.policy  # type: ignore[attr-defined]
+    policy: Any = agent.policy
     meta_: Any = meta
     maze = load_maze(args.maze) if args.maze else None
     if maze is not None and maze.size != (meta_.width, meta_.height):

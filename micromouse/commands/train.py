@@ -16,7 +16,7 @@ import dataclasses
 import sys
 
 from micromouse.exit_codes import EXIT_OK
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument
+from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
 
 _SHARED = {"timing", "profile", "reproduce", "tensorboard"}
 
@@ -29,7 +29,7 @@ def _ppo_fields() -> list[dataclasses.Field]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("train", help="train a maze policy with masked PPO (rl extra)",
-                            description=__doc__)
+                            description=plain(__doc__))
     parser.add_argument("mazes", metavar="MAZE", nargs="*",
                         help="train on these maze files instead of a generated set")
     parser.add_argument("--eval-maze", metavar="MAZE", action="append", default=[],
