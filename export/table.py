@@ -197,7 +197,7 @@ def load_table(path: str | os.PathLike[str], *, maze: Maze | None = None, size: 
     return table
 
 
-def table_program(table: LookupTable, maze: Maze, *, max_steps: int = 256) -> tuple[tuple[str, ...], str]:
+def table_program(table: LookupTable, maze: Maze, *, max_steps: int = 1024) -> tuple[tuple[str, ...], str]:
     """Replay ``table`` from the maze's start: (action mnemonics, outcome ``goal``, ``stuck``
     or ``timeout``), stepping (cell, heading) as the sim does (what the C driver does)."""
     from planner.rl.sim import DX, DY, N_TURNS, TURN_QUARTERS

@@ -1,5 +1,6 @@
 /* Replays the lookup table of a generated header from the maze's start and prints the
-   actions, then "goal", "stuck" or "timeout" (tests/test_export_c.py compares with Python). */
+   actions, then "goal", "stuck" or "timeout" (after 1024 actions, planner.rl.evaluate's
+   limit: the longest contest routes take 471); tests/test_export_c.py compares with Python. */
 #define MM_POLICY_IMPLEMENTATION
 #include "policy.h"
 
@@ -12,7 +13,7 @@ int main(void)
         printf("crc mismatch\n");
         return 1;
     }
-    for (steps = 0; steps < 256; steps++) {
+    for (steps = 0; steps < 1024; steps++) {
         int action = mm_table[(heading * MM_HEIGHT + y) * MM_WIDTH + x];
         if (action == MM_GOAL) {
             printf("goal\n");
