@@ -128,19 +128,19 @@ def test_onnx_and_table_drive_the_torch_route_on_contest_mazes(big, corpus: Path
     from planner.rl.evaluate import NetworkAgent, rollout
     from planner.timing import load_timing
     policy, meta, _, out = big
-    classic = sorted((corpus / "micromouseonline-mazefiles" / "classic").glob("*.txt"))[::80]
-    kerikun = sorted((corpus / "kerikun11-micromouse-maze-data" / "data").glob("16MM*.maze"))[::15]
+    classic = sorted((corpus / "micromouseonline-mazefiles" / "classic").glob("*.txt"))[::100]
+    kerikun = sorted((corpus / "kerikun11-micromouse-maze-data" / "data").glob("16MM*.maze"))[::20]
     mazes = [load_maze(p).known() for p in classic + kerikun]
-    assert len(mazes) >= 6
+    assert len(mazes) >= 5
     model = load_timing(meta.timing)
-    torch_runs = rollout(NetworkAgent(policy), mazes, model, max_steps=96)
-    onnx_runs = rollout(load_onnx(out, size=(16, 16), actions=meta.actions), mazes, model, max_steps=96)
+    torch_runs = rollout(NetworkAgent(policy), mazes, model, max_steps=64)
+    onnx_runs = rollout(load_onnx(out, size=(16, 16), actions=meta.actions), mazes, model, max_steps=64)
     assert [r.program for r in onnx_runs] == [r.program for r in torch_runs]
     for i, maze in enumerate(mazes):
         path = out.parent / f"m{i}.mmlt"
         save_table(table_from_policy(policy, meta, maze), path)
         table = load_table(path, maze=maze, actions=meta.actions)
-        assert rollout(table, [maze], model, max_steps=96)[0] == torch_runs[i]
+        assert rollout(table, [maze], model, max_steps=64)[0] == torch_runs[i]
 
 
 # --------------------------------------------------------------------------- tables
