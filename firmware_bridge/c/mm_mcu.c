@@ -51,16 +51,23 @@ static int tx_full_for(const mm_mcu *m, size_t wire)
     return m->tx_count >= MM_CFG_TX_SLOTS || (size_t)m->tx_bytes + wire > MM_CFG_TX_CAPACITY;
 }
 
-static void send(mm_mcu *m, uint8_t msg, uint8_t session, const uint8_t *payload, uint8_t len)
+/* Transmit classes: telemetry (dropped when full), control (first out), and in order with
+ * telemetry but never dropped (a motion fault's error, so it arrives just before the failed
+ * command's telemetry and after the telemetry of the commands before it). */
+#define TX_TELEMETRY 0u
+#define TX_CONTROL 1u
+#define TX_ORDERED 2u
+
+static void queue_frame(mm_mcu *m, uint8_t msg, uint8_t session, const uint8_t *payload,
+                        uint8_t len, uint8_t control)
 {
     uint8_t wire[MM_TX_SLOT_BYTES];
     size_t n = mm_encode_frame(wire, msg, 0u, session, payload, len);
-    uint8_t control = (uint8_t)(msg != MM_MSG_TELEMETRY);
     uint8_t i;
     if (n == 0u || n > MM_TX_SLOT_BYTES) {
         return;                               /* cannot happen: MCU frames are small */
     }
-    if (!control) {
+    if (control == TX_TELEMETRY) {
         if (tx_full_for(m, n)) {
             m->telemetry_dropped++;
             return;
@@ -77,7 +84,7 @@ static void send(mm_mcu *m, uint8_t msg, uint8_t session, const uint8_t *payload
         while (tx_full_for(m, n)) {           /* evict the newest telemetry first */
             uint8_t victim = NO_SLOT;
             for (i = 0; i < m->tx_count; i++) {
-                if (!m->tx[i].control) {
+                if (m->tx[i].control == TX_TELEMETRY) {
                     victim = i;
                 }
             }
@@ -97,6 +104,11 @@ static void send(mm_mcu *m, uint8_t msg, uint8_t session, const uint8_t *payload
     m->tx_bytes = (uint16_t)(m->tx_bytes + n);
 }
 
+static void send(mm_mcu *m, uint8_t msg, uint8_t session, const uint8_t *payload, uint8_t len)
+{
+    queue_frame(m, msg, session, payload, len, (uint8_t)(msg == MM_MSG_TELEMETRY ? TX_TELEMETRY : TX_CONTROL));
+}
+
 static void tx_flush(mm_mcu *m)
 {
     for (;;) {
@@ -110,7 +122,7 @@ static void tx_flush(mm_mcu *m)
             }
         }
         for (i = 0; i < m->tx_count && pick == NO_SLOT; i++) {
-            if (m->tx[i].control) {
+            if (m->tx[i].control == TX_CONTROL) {
                 pick = i;
             }
         }
@@ -730,12 +742,14 @@ void mm_rx_isr(mm_mcu *m, uint8_t byte)
 
 /* ---- execution ---------------------------------------------------------------------------------- */
 
-static void handle_fault(mm_mcu *m)
+static void send_fault(mm_mcu *m)
 {
-    uint8_t code = m->fault_code;
+    uint8_t p[MM_ERROR_SIZE];
+    p[MM_ERROR_CODE_OFFSET] = m->fault_code;
+    p[MM_ERROR_REF_MSG_OFFSET] = m->motion_source ? MM_MSG_RUN : MM_MSG_STREAM;
+    mm_put_u32(p + MM_ERROR_DETAIL_OFFSET, m->motion_index);
     m->fault_code = 0;
-    send_error(m, code, m->motion_source ? MM_MSG_RUN : MM_MSG_STREAM, m->motion_index);
-    end_session(m);
+    queue_frame(m, MM_MSG_ERROR, m->session, p, MM_ERROR_SIZE, TX_ORDERED);
 }
 
 static void start_motion(mm_mcu *m, const uint8_t *cmd, uint8_t len, uint8_t source,
@@ -748,10 +762,13 @@ static void start_motion(mm_mcu *m, const uint8_t *cmd, uint8_t len, uint8_t sou
     m->moving = 1;
     m->motion_start = now;
     m->motion_ms = ms;
-    send_telemetry(m, index, cmd[0], source, now - m->boot_tick, ms);
-    if (m->fault_code) {
-        handle_fault(m);
+    if (m->fault_code) {                      /* failed at once: error, its telemetry, stop */
+        send_fault(m);
+        send_telemetry(m, index, cmd[0], source, now - m->boot_tick, ms);
+        end_session(m);
+        return;
     }
+    send_telemetry(m, index, cmd[0], source, now - m->boot_tick, ms);
 }
 
 static int next_program_command(mm_mcu *m, uint8_t cmd[MM_OP_EXTENDED_SIZE], uint8_t *len)
@@ -810,8 +827,9 @@ void mm_motion_fault(mm_mcu *m, uint8_t code)
 void mm_poll(mm_mcu *m)
 {
     uint32_t now = now_ms(m), dropped;
-    if (m->fault_code && m->moving) {
-        handle_fault(m);
+    if (m->fault_code && m->moving) {         /* failed during the motion */
+        send_fault(m);
+        end_session(m);
     }
     dropped = m->rx_dropped;
     if (dropped != m->rx_reported) {

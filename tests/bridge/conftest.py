@@ -5,6 +5,8 @@
 * ``pty``: the mock MCU served on a raw pty pair in real time, opened as a serial port;
 * ``tcp``: the mock MCU served on TCP loopback, opened as ``tcp://``;
 * ``socket``: the same server through pyserial's ``socket://`` URL;
+* ``c-pty``, ``c-stdio``: the C MCU library (firmware_bridge/c) built as a stand-in firmware,
+  on a raw pty or on its stdin/stdout (tests/csim_support.py);
 * ``hardware``: a real board on ``$MICROMOUSE_TEST_PORT`` (skipped unless it is set; the board
   must be in the maze ``$MICROMOUSE_TEST_MAZE``, default the bundled headline maze).
 """
@@ -45,7 +47,10 @@ def _emulator(**changes: Any) -> Emulator:
     return Emulator(load_maze(MAZE), load_truth("fast"), replace(EmulatorConfig(), **changes))
 
 
-def open_board(kind: str, **changes: Any) -> Board:
+def open_board(kind: str, **changes: Any) -> Any:
+    if kind.startswith("c-"):          # the C MCU library's stand-in firmware (tests/csim_support.py)
+        from csim_support import open_c_board
+        return open_c_board(kind, MAZE, **changes)
     if kind == "emu":
         query = "".join(f"&{k}={v}" for k, v in changes.items())
         link = open_link(f"emu://?maze={MAZE}&truth=fast&speed=0{query}")
@@ -64,7 +69,7 @@ def open_board(kind: str, **changes: Any) -> Board:
     return Board(open_link(url), emulator, server)
 
 
-BACKENDS = ("emu", "pty", "tcp", "socket", "hardware")
+BACKENDS = ("emu", "pty", "tcp", "socket", "hardware", "c-pty", "c-stdio")
 
 
 @pytest.fixture(params=BACKENDS)
