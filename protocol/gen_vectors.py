@@ -1,0 +1,197 @@
+"""Byte-level test vectors shared by the Python codec and the C library (protocol/vectors/).
+
+``python -m protocol.gen_vectors`` writes ``protocol/vectors/vectors.jsonl``: one JSON object a
+line (so a small C reader can take it apart), of three kinds:
+
+* ``frame``: a message with its fields, ``seq`` and ``session``, the frame ``body`` and the
+  ``wire`` bytes (hex). Both sides decode ``wire`` to ``body`` and encode ``body`` to ``wire``.
+* ``decode``: a byte stream (``wire``) and what a receiver finds in it: the valid ``frames``
+  (bodies, in order) and the number of ``bad`` frames (CRC, length, COBS, over-long).
+* ``scenario`` then ``step`` lines: a freshly booted MCU (cold, empty program store, every
+  command taking 1000 ms, the clock standing at 0 ms) is fed each step's ``host`` bytes; ``mcu``
+  is every byte it sends in answer (``frames`` names them, for people). Generated from
+  protocol/mcu.py; the C library must send the same bytes.
+
+``--check`` exits 1 when the file is stale.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import astuple, fields
+from pathlib import Path
+from typing import Any, Iterator
+
+from protocol import messages as M
+from protocol.config import LinkConfig, McuConfig
+from protocol.definitions import VERSION
+from protocol.frames import Frame, FrameDecoder, crc32, encode_frame, frame_body
+from protocol.mcu import McuLink
+
+VECTORS_PATH = Path(__file__).with_name("vectors") / "vectors.jsonl"
+
+
+def _fields(message: M.Message) -> dict[str, Any]:
+    return {f.name: (v.hex() if isinstance(v, bytes) else v) for f, v in zip(fields(message), astuple(message))}
+
+
+def message_from(name: str, values: dict[str, Any]) -> M.Message:
+    """The message a vector names (bytes fields are hex strings)."""
+    cls = M.BY_NAME[name]
+    kwargs = {f.name: (bytes.fromhex(values[f.name]) if f.type in ("bytes", bytes) else values[f.name])
+              for f in fields(cls)}
+    return cls(**kwargs)
+
+
+def _frame(name: str, message: M.Message, seq: int = 0, session: int = 0) -> dict[str, Any]:
+    frame = M.to_frame(message, seq=seq, session=session)
+    return {"type": "frame", "name": name, "message": message.NAME, "fields": _fields(message),
+            "seq": seq, "session": session, "body": frame_body(frame).hex(), "wire": encode_frame(frame).hex()}
+
+
+def _wire(message: M.Message, seq: int = 0, session: int = 0) -> bytes:
+    return encode_frame(M.to_frame(message, seq=seq, session=session))
+
+
+PROGRAM = bytes([0xC1, 0x05, 0x81, 0xF0, 0x07, 0x00, 0x00, 0xA3, 0x02, 0xC0]) * 30   # 300 bytes
+
+
+def frame_vectors() -> Iterator[dict[str, Any]]:
+    yield _frame("hello", M.Hello(VERSION, 1, 1, 0))
+    yield _frame("hello resume", M.Hello(VERSION, 1, 200, 1))
+    yield _frame("ping", M.Ping(0x01020304), session=3)
+    yield _frame("stop", M.Stop(7), session=1)
+    yield _frame("upload_begin", M.UploadBegin(len(PROGRAM), crc32(PROGRAM)), seq=0, session=2)
+    yield _frame("upload_chunk full", M.UploadChunk(0, PROGRAM[:M.max_tail(M.UploadChunk)]), seq=1, session=2)
+    yield _frame("upload_commit", M.UploadCommit(crc32(PROGRAM)), seq=3, session=2)
+    yield _frame("run", M.Run(crc32(PROGRAM), 1), seq=4, session=2)
+    yield _frame("stream", M.Stream(0, bytes([0x05, 0x80, 0x03])), seq=3, session=1)
+    yield _frame("stream extended", M.Stream(300, bytes([0xF0, 0x10, 0xDC, 0x05, 0xA6, 0x44, 0xA9])), seq=255, session=9)
+    yield _frame("identify", M.Identify(VERSION, 1, 1, 1, 1, 64, 512, 4096, 1000, 0, 1), session=1)
+    yield _frame("ack", M.Ack(4, 3, 1, 0), session=1)
+    yield _frame("ack held", M.Ack(10, 40, 20, 0b0101), session=1)
+    yield _frame("nak bad_frame", M.Nak(4, 1, 0), session=1)
+    yield _frame("nak held", M.Nak(250, 2, 0b1110), session=1)
+    yield _frame("status", M.Status(2, 7, 3, 9, 100, 90, 123456, 0xDEADBEEF, crc32(PROGRAM), 2), session=1)
+    yield _frame("telemetry", M.Telemetry(12, 0x81, 0, 5000, 375, -420, -3), session=1)
+    yield _frame("reset_notice", M.ResetNotice(8, 1, 1234, 3))
+    yield _frame("error", M.Error(9, 0x14, 77), session=1)
+    yield _frame("program_stored", M.ProgramStored(len(PROGRAM), crc32(PROGRAM)), session=2)
+
+
+def decode_vectors() -> Iterator[dict[str, Any]]:
+    good = _wire(M.Stream(0, bytes([0x05, 0x80, 0x03])), seq=3, session=1)
+    other = _wire(M.Ping(99), session=1)
+    flipped = bytearray(good)
+    flipped[-3] ^= 0x10                                 # a CRC byte
+    long_len = bytearray(frame_body(M.to_frame(M.Ping(99), session=1)))
+    long_len[0] = 5                                     # LEN says 5, the payload is 4
+    long_len[-4:] = crc32(bytes(long_len[:-4])).to_bytes(4, "little")
+    from cobs import cobs
+    cases = [
+        ("two frames back to back", good + other),
+        ("empty pieces are ignored", b"\x00\x00\x00" + good + b"\x00\x00" + other),
+        ("a flipped CRC byte, then a good frame", bytes(flipped) + other),
+        ("LEN disagrees with the length (CRC good)", b"\x00" + cobs.encode(bytes(long_len)) + b"\x00" + other),
+        ("a COBS code past the end", b"\x00\x09\x01\x02\x00" + other),
+        ("too short for a header and CRC", b"\x00\x03\x01\x02\x00" + other),
+        ("over-long run: exactly one bad frame at the delimiter", b"\x00" + bytes([0x11]) * 300 + b"\x00" + other),
+        ("a lost delimiter joins two frames into one bad one", good[:-1] + other[1:] + other),
+        ("garbage before the first delimiter", b"\x37\x42" + good),
+    ]
+    for name, wire in cases:
+        found = FrameDecoder().feed(wire)
+        bodies = [frame_body(f).hex() for f in found if isinstance(f, Frame)]
+        yield {"type": "decode", "name": name, "wire": wire.hex(), "frames": bodies,
+               "bad": sum(1 for f in found if not isinstance(f, Frame))}
+
+
+def _names(data: bytes) -> list[str]:
+    out = []
+    for item in FrameDecoder().feed(data):
+        if isinstance(item, Frame):
+            message = M.from_frame(item)
+            out.append(f"{type(message).__name__}{astuple(message)} ses={item.session}")
+    return out
+
+
+def scenario(name: str, steps: list[tuple[str, bytes]]) -> Iterator[dict[str, Any]]:
+    """Run ``steps`` (comment, host bytes) through a freshly booted protocol.mcu at 0 ms."""
+    mcu = McuLink(LinkConfig(), McuConfig(duration=lambda raw: 1.0))
+    booted = mcu.reset(0.0, cold=True) + mcu.poll(0.0)
+    yield {"type": "scenario", "name": name}
+    yield {"type": "step", "name": "boot", "host": "", "mcu": booted.hex(), "frames": _names(booted)}
+    for comment, data in steps:
+        out = mcu.feed(data, 0.0)
+        yield {"type": "step", "name": comment, "host": data.hex(), "mcu": out.hex(), "frames": _names(out)}
+
+
+def scenario_vectors() -> Iterator[dict[str, Any]]:
+    S = 5
+    hello = _wire(M.Hello(VERSION, 1, S, 0))
+    stream = lambda seq, first, cmds: _wire(M.Stream(first, bytes(cmds)), seq=seq, session=S)  # noqa: E731
+    yield from scenario("handshake, stream, duplicate, selective repeat", [
+        ("hello", hello),
+        ("hello again (its identify was lost)", hello),
+        ("stream seq 0: F5 L F3", stream(0, 0, [0x05, 0x80, 0x03])),
+        ("seq 0 again (its ack was lost)", stream(0, 0, [0x05, 0x80, 0x03])),
+        ("seq 2 after a gap: held, nak", stream(2, 5, [0x81, 0x81])),
+        ("seq 3 within the nak holdoff: held, ack", stream(3, 7, [0x82])),
+        ("seq 1 fills the gap: 1, 2, 3 acted on", stream(1, 3, [0x80, 0x80])),
+        ("ping", _wire(M.Ping(4242), session=S)),
+    ])
+    chunk = 200
+    upload = [("upload_begin", _wire(M.UploadBegin(len(PROGRAM), crc32(PROGRAM)), seq=0, session=S))]
+    for i, at in enumerate(range(0, len(PROGRAM), chunk)):
+        upload.append((f"upload_chunk {at}", _wire(M.UploadChunk(at, PROGRAM[at:at + chunk]), seq=1 + i, session=S)))
+    n = len(upload)
+    yield from scenario("program upload and run", [
+        ("hello", hello), *upload,
+        ("upload_commit", _wire(M.UploadCommit(crc32(PROGRAM)), seq=n, session=S)),
+        ("upload_commit again (program_stored was lost)", _wire(M.UploadCommit(crc32(PROGRAM)), seq=n + 1, session=S)),
+        ("run", _wire(M.Run(crc32(PROGRAM), 0), seq=n + 2, session=S)),
+        ("upload_begin while running: busy", _wire(M.UploadBegin(4, 0), seq=n + 3, session=S)),
+        ("stop", _wire(M.Stop(9), session=S)),
+    ])
+    yield from scenario("refusals", [
+        ("stream before any hello: nak no_session", stream(0, 0, [0x05])),
+        ("hello with another version: identify session 0", _wire(M.Hello(VERSION ^ 1, 1, S, 0))),
+        ("hello", hello),
+        ("unknown message 0x20", encode_frame(Frame(0x20, 0, S, b"\x01"))),
+        ("ping with 3 bytes: bad_payload", encode_frame(Frame(M.Ping.ID, 0, S, b"\x01\x02\x03"))),
+        ("an MCU message at the MCU: ignored", _wire(M.Ack(0, 0, 0, 0), session=S)),
+        ("chunk without begin", _wire(M.UploadChunk(0, b"\x01"), seq=0, session=S)),
+        ("commit without begin", _wire(M.UploadCommit(1), seq=1, session=S)),
+        ("run without a program", _wire(M.Run(1, 0), seq=2, session=S)),
+        ("stream with a bad opcode", stream(3, 0, [0x05, 0x83])),
+        ("stream with a count-0 extended F", stream(4, 0, [0xF0, 0x00, 0x00, 0x00])),
+        ("stream of 33 commands", stream(5, 0, [0x80] * 33)),
+        ("stream with an index gap", stream(6, 9, [0x80])),
+        ("upload_begin too large", _wire(M.UploadBegin(1 << 20, 0), seq=7, session=S)),
+        ("stream for another session: nak no_session", _wire(M.Stream(0, b"\x80"), seq=8, session=S + 1)),
+        ("a bad frame: nak bad_frame", b"\x00\x09\x01\x02\x00"),
+    ])
+
+
+def generate() -> str:
+    lines = [json.dumps(v, sort_keys=False) for v in (*frame_vectors(), *decode_vectors(), *scenario_vectors())]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    text = generate()
+    if "--check" in args:
+        current = VECTORS_PATH.read_text() if VECTORS_PATH.exists() else ""
+        if current != text:
+            print(f"{VECTORS_PATH} is stale: run python -m protocol.gen_vectors", file=sys.stderr)
+            return 1
+        return 0
+    VECTORS_PATH.write_text(text)
+    print(f"wrote {VECTORS_PATH}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
