@@ -40,14 +40,15 @@ def require(tool: str) -> str:
     return path
 
 
-def make(target: str, *, config: str = "", build: str = "build", timeout: float = 240.0) -> str:
-    """Run ``make TARGET`` in firmware_bridge/c; returns its output (fails the test on error)."""
+def make(target: str, *, config: str = "", build: str = "build", timeout: float = 240.0,
+         variables: tuple[str, ...] = ()) -> str:
+    """Run ``make TARGET`` in firmware_bridge/c; returns its stdout and stderr (fails the test on error)."""
     require("make")
-    done = subprocess.run(["make", "-s", f"BUILD={build}", f"CONFIG={config}", target], cwd=C_DIR,
+    done = subprocess.run(["make", "-s", f"BUILD={build}", f"CONFIG={config}", *variables, target], cwd=C_DIR,
                           capture_output=True, text=True, timeout=timeout)
     if done.returncode != 0:
         pytest.fail(f"make {target} failed:\n{done.stdout}\n{done.stderr}")
-    return done.stdout
+    return done.stdout + done.stderr
 
 
 def standin(config: str = "", *, sanitized: bool = True) -> Path:
