@@ -22,7 +22,7 @@ HEADERS := mm_frame.h mm_mcu.h $(PROTOCOL)/micromouse_protocol.h
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1
 FUZZ_SECONDS ?= 5
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os -ffunction-sections \
-             -fdata-sections -fstack-usage $(STRICT) -I$(PROTOCOL) -I. $(CONFIG)
+             -fdata-sections -fstack-usage -fcallgraph-info=su $(STRICT) -I$(PROTOCOL) -I. $(CONFIG)
 
 .PHONY: all standin asan vectors fuzz fuzz-run arm clean
 all: standin asan vectors
@@ -54,12 +54,21 @@ fuzz-run: $(BUILD)/mm_fuzz
 	$(BUILD)/mm_fuzz -max_total_time=$(FUZZ_SECONDS) -max_len=2048 -print_final_stats=1 \
 	    $(BUILD)/fuzz-corpus fuzz_corpus
 
-arm: | $(BUILD)
+arm: $(BUILD)/mm_standin | $(BUILD)
 	mkdir -p $(BUILD)/arm
 	cd $(BUILD)/arm && for f in $(LIB); do \
 	    $(ARM_CC) $(ARM_FLAGS) -I$(CURDIR)/$(PROTOCOL) -I$(CURDIR) -c $(CURDIR)/$$f -o $${f%.c}.o || exit 1; done
-	$(ARM_SIZE) $(BUILD)/arm/mm_frame.o $(BUILD)/arm/mm_mcu.o
-	cat $(BUILD)/arm/*.su
+	$(ARM_CC) $(ARM_FLAGS) -c footprint.c -o $(BUILD)/arm/footprint.o
+	$(ARM_CC) $(ARM_FLAGS) --specs=nano.specs --specs=nosys.specs -Wl,--gc-sections \
+	    -o $(BUILD)/arm/footprint.elf $(BUILD)/arm/footprint.o $(BUILD)/arm/mm_frame.o $(BUILD)/arm/mm_mcu.o
+	@echo "library objects (Cortex-M4, -Os):"
+	$(ARM_SIZE) -t $(BUILD)/arm/mm_frame.o $(BUILD)/arm/mm_mcu.o
+	@echo "linked into a minimal board (newlib-nano; bss holds the mm_mcu object):"
+	$(ARM_SIZE) $(BUILD)/arm/footprint.elf
+	@echo "worst-case stack (static frames, from -fcallgraph-info=su):"
+	python3 stack_depth.py $(BUILD)/arm mm_poll mm_rx_isr mm_init USART1_IRQHandler
+	@echo "host stand-in (x86-64, -O2):"
+	size $(BUILD)/mm_standin
 
 clean:
 	rm -rf $(BUILD)

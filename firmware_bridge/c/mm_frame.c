@@ -100,26 +100,62 @@ size_t mm_cobs_encode(uint8_t *out, const uint8_t *in, size_t n)
     return write;
 }
 
+/* A COBS encoder fed one byte at a time, straight into the output (no copy of the body). */
+typedef struct {
+    uint8_t *out;
+    size_t code_at;
+    size_t write;
+    uint8_t code;
+} cobs_writer;
+
+static void cobs_put(cobs_writer *w, uint8_t byte)
+{
+    if (byte == 0u) {
+        w->out[w->code_at] = w->code;
+        w->code_at = w->write++;
+        w->code = 1;
+        return;
+    }
+    w->out[w->write++] = byte;
+    if (++w->code == 0xFFu) {
+        w->out[w->code_at] = w->code;
+        w->code_at = w->write++;
+        w->code = 1;
+    }
+}
+
+static void cobs_put_all(cobs_writer *w, const uint8_t *data, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        cobs_put(w, data[i]);
+    }
+}
+
 size_t mm_encode_frame(uint8_t *out, uint8_t msg, uint8_t seq, uint8_t session,
                        const uint8_t *payload, size_t len)
 {
-    uint8_t body[MM_MAX_BODY];
-    size_t n, w;
+    uint8_t header[MM_HEADER_SIZE], crc[MM_CRC_SIZE];
+    cobs_writer w;
     if (len > MM_MAX_PAYLOAD) {
         return 0;
     }
-    body[MM_HDR_LEN] = (uint8_t)len;
-    body[MM_HDR_MSG] = msg;
-    body[MM_HDR_SEQ] = seq;
-    body[MM_HDR_SESSION] = session;
-    if (len) {
-        memcpy(body + MM_HEADER_SIZE, payload, len);
-    }
-    n = MM_HEADER_SIZE + len;
-    mm_put_u32(body + n, mm_crc32_update(0u, body, n));
-    n += MM_CRC_SIZE;
+    header[MM_HDR_LEN] = (uint8_t)len;
+    header[MM_HDR_MSG] = msg;
+    header[MM_HDR_SEQ] = seq;
+    header[MM_HDR_SESSION] = session;
+    mm_put_u32(crc, mm_crc32_update(mm_crc32_update(0u, header, sizeof header), payload, len));
     out[0] = MM_FRAME_DELIMITER;
-    w = 1 + mm_cobs_encode(out + 1, body, n);
-    out[w++] = MM_FRAME_DELIMITER;
-    return w;
+    w.out = out;
+    w.code_at = 1;
+    w.write = 2;
+    w.code = 1;
+    cobs_put_all(&w, header, sizeof header);
+    if (len) {
+        cobs_put_all(&w, payload, len);
+    }
+    cobs_put_all(&w, crc, sizeof crc);
+    out[w.code_at] = w.code;
+    out[w.write++] = MM_FRAME_DELIMITER;
+    return w.write;
 }
