@@ -54,6 +54,7 @@ def _wire(message: M.Message, seq: int = 0, session: int = 0) -> bytes:
     return encode_frame(M.to_frame(message, seq=seq, session=session))
 
 
+BAD_PROGRAM = bytes([0x05, 0x83, 0x80])                                              # 0x83 is no opcode
 PROGRAM = bytes([0xC1, 0x05, 0x81, 0xF0, 0x07, 0x00, 0x00, 0xA3, 0x02, 0xC0]) * 30   # 300 bytes
 
 
@@ -171,6 +172,10 @@ def scenario_vectors() -> Iterator[dict[str, Any]]:
         ("upload_begin too large", _wire(M.UploadBegin(1 << 20, 0), seq=7, session=S)),
         ("stream for another session: nak no_session", _wire(M.Stream(0, b"\x80"), seq=8, session=S + 1)),
         ("a bad frame: nak bad_frame", b"\x00\x09\x01\x02\x00"),
+        ("upload_begin of a program with an invalid command", _wire(M.UploadBegin(3, crc32(BAD_PROGRAM)), seq=8, session=S)),
+        ("upload_chunk", _wire(M.UploadChunk(0, BAD_PROGRAM), seq=9, session=S)),
+        ("upload_commit: bad_opcode at byte 1, nothing stored", _wire(M.UploadCommit(crc32(BAD_PROGRAM)), seq=10, session=S)),
+        ("run: still no program", _wire(M.Run(crc32(BAD_PROGRAM), 0), seq=11, session=S)),
     ])
 
 

@@ -19,7 +19,7 @@ from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuConfig, McuSt
 from protocol.definitions import CONSTANTS, ERROR_CODES, VERSION
 from protocol.errors import FrameError, MessageError, OpcodeError
 from protocol.frames import Frame, FrameDecoder, crc32, encode_frame
-from protocol.opcodes import split_commands
+from protocol.opcodes import first_invalid_command, split_commands
 
 _ERR = ERROR_CODES
 _MS = 1000.0
@@ -359,6 +359,7 @@ class McuLink:
         self._identify()
 
     def _identify(self) -> None:
+        self.reported_executed = self.executed   # identify reports executed: window acks count from it
         self._queue(M.Identify(self.version, CONSTANTS["protocol_major"], self.session,
                                self.mcu.firmware_version, self.boot_count, self.mcu.stream_capacity,
                                self.mcu.rx_capacity, self.mcu.program_capacity,
@@ -438,6 +439,10 @@ class McuLink:
         self.staging = None
         if crc32(bytes(data)) != crc or message.crc != crc:
             self._error("upload_crc_mismatch", ref, crc32(bytes(data)))
+            return
+        invalid = first_invalid_command(bytes(data))
+        if invalid is not None:   # a stored program is always runnable (SPEC.md section 5)
+            self._error("bad_opcode", ref, invalid)
             return
         self.program, self.program_crc = bytes(data), crc  # atomic: one assignment
         self._queue(M.ProgramStored(len(self.program), self.program_crc))

@@ -93,6 +93,17 @@ def split_commands(data: bytes) -> list[bytes]:
     return out
 
 
+def first_invalid_command(data: bytes) -> int | None:
+    """Byte offset of the first command :func:`split_commands` refuses, or None when all are valid."""
+    i = 0
+    while i < len(data):
+        size = LENGTH.get(data[i])
+        if size is None or i + size > len(data) or (size == _EXTENDED.size and data[i + 1] == 0):
+            return i
+        i += size
+    return None
+
+
 def decode_command(raw: bytes) -> Motion:
     """The motion of one command's bytes (as cut by split_commands)."""
     op = BY_CODE.get(raw[0]) if raw else None

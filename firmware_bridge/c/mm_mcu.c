@@ -208,6 +208,7 @@ static void send_error(mm_mcu *m, uint8_t code, uint8_t ref, uint32_t detail)
 static void send_identify(mm_mcu *m, uint8_t session)
 {
     uint8_t p[MM_IDENTIFY_SIZE];
+    m->reported_executed = m->executed;       /* window acks count from what identify says */
     mm_put_u32(p + MM_IDENTIFY_VERSION_OFFSET, MM_PROTOCOL_VERSION);
     p[MM_IDENTIFY_PROTOCOL_MAJOR_OFFSET] = MM_PROTOCOL_MAJOR;
     p[MM_IDENTIFY_SESSION_OFFSET] = session;
@@ -350,6 +351,24 @@ static void scan_store(mm_mcu *m)
     }
 }
 
+/* 1 when the program in `slot` has an invalid command; its byte offset goes to *at. */
+static int first_invalid(mm_mcu *m, uint8_t slot, uint32_t length, uint32_t *at)
+{
+    uint8_t cmd[MM_OP_EXTENDED_SIZE];
+    uint32_t offset = 0;
+    while (offset < length) {
+        size_t want = length - offset < MM_OP_EXTENDED_SIZE ? (size_t)(length - offset) : MM_OP_EXTENDED_SIZE;
+        uint8_t len;
+        if (m->port->flash_read(m->port->ctx, slot, MM_SLOT_HEADER + offset, cmd, want) != 0
+            || (len = command_length(cmd, want)) == 0u) {
+            *at = offset;
+            return 1;
+        }
+        offset += len;
+    }
+    return 0;
+}
+
 static uint8_t staging_slot(const mm_mcu *m) { return m->active_slot == 0u ? 1u : 0u; }
 
 /* ---- sessions --------------------------------------------------------------------------------- */
@@ -405,7 +424,6 @@ static void on_hello(mm_mcu *m, const uint8_t *p, uint32_t now)
         }
         flush_held(m);
         flush_stream(m);
-        m->reported_executed = m->executed;
         m->session = session;
         m->retained_session = session;
         retain(m);
@@ -529,8 +547,12 @@ static void on_upload_commit(mm_mcu *m, const uint8_t *p)
         send_error(m, MM_ERR_UPLOAD_CRC_MISMATCH, MM_MSG_UPLOAD_COMMIT, m->stage_running_crc);
         return;
     }
-    /* the one step that makes it the stored program: the slot header, magic last */
     slot = staging_slot(m);
+    if (first_invalid(m, slot, m->stage_total, &check)) {   /* a stored program always runs */
+        send_error(m, MM_ERR_BAD_OPCODE, MM_MSG_UPLOAD_COMMIT, check);
+        return;
+    }
+    /* the one step that makes it the stored program: the slot header, magic last */
     gen = m->active_slot == NO_SLOT ? 1u : m->program_gen + 1u;
     mm_put_u32(header, SLOT_MAGIC);
     mm_put_u32(header + 4, gen);

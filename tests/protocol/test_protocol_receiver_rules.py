@@ -271,3 +271,17 @@ def test_the_host_resends_only_the_frames_the_mcu_does_not_hold():
 
 def messages_of(queue):
     return [M.from_frame(decode_frame(frame[1:-1])) for frame, _ in queue]
+
+
+# ---- issue 13: points a C implementation found open ----------------------------------------
+
+def test_a_commit_of_bytes_that_are_not_whole_commands_is_refused_and_keeps_the_old_program():
+    mcu = in_session()
+    good, bad = bytes([0x05, 0x80]), bytes([0x05, 0x83, 0x80])
+    for seq, message in enumerate([M.UploadBegin(2, crc32(good)), M.UploadChunk(0, good), M.UploadCommit(crc32(good)),
+                                   M.UploadBegin(3, crc32(bad)), M.UploadChunk(0, bad)]):
+        send(mcu, message, 0.1, seq=seq)
+    got = send(mcu, M.UploadCommit(crc32(bad)), 0.1, seq=5)
+    assert errors(got) == [(ERROR_CODES["bad_opcode"], M.UploadCommit.ID, 1)]
+    assert mcu.program == good and mcu.program_crc == crc32(good)
+
