@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import astuple, fields
+from dataclasses import fields
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -32,16 +32,23 @@ from protocol.mcu import McuLink
 VECTORS_PATH = Path(__file__).with_name("vectors") / "vectors.jsonl"
 
 
+def _values(message: M.Message) -> list[tuple[str, Any]]:
+    """(field name, value) in layout order (messages are frozen dataclasses)."""
+    instance: Any = message
+    return [(f.name, getattr(message, f.name)) for f in fields(instance)]
+
+
 def _fields(message: M.Message) -> dict[str, Any]:
-    return {f.name: (v.hex() if isinstance(v, bytes) else v) for f, v in zip(fields(message), astuple(message))}
+    return {name: (v.hex() if isinstance(v, bytes) else v) for name, v in _values(message)}
 
 
 def message_from(name: str, values: dict[str, Any]) -> M.Message:
     """The message a vector names (bytes fields are hex strings)."""
-    cls = M.BY_NAME[name]
+    cls: Any = M.BY_NAME[name]
     kwargs = {f.name: (bytes.fromhex(values[f.name]) if f.type in ("bytes", bytes) else values[f.name])
               for f in fields(cls)}
-    return cls(**kwargs)
+    message: M.Message = cls(**kwargs)
+    return message
 
 
 def _frame(name: str, message: M.Message, seq: int = 0, session: int = 0) -> dict[str, Any]:
@@ -113,7 +120,8 @@ def _names(data: bytes) -> list[str]:
     for item in FrameDecoder().feed(data):
         if isinstance(item, Frame):
             message = M.from_frame(item)
-            out.append(f"{type(message).__name__}{astuple(message)} ses={item.session}")
+            shown = tuple(v for _, v in _values(message))
+            out.append(f"{type(message).__name__}{shown} ses={item.session}")
     return out
 
 

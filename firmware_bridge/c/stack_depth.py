@@ -31,12 +31,22 @@ def deepest(root: str, frames: dict[str, int], calls: dict[str, set[str]],
             path: tuple[str, ...] = ()) -> tuple[int, tuple[str, ...]]:
     if root in path:
         raise SystemExit(f"recursion through {root}: no static bound")
-    best, best_path = 0, ()
+    best: int = 0
+    best_path: tuple[str, ...] = ()
     for callee in calls.get(root, ()):
         depth, sub = deepest(callee, frames, calls, path + (root,))
         if depth > best:
             best, best_path = depth, sub
     return frames.get(root, 0) + best, (root,) + best_path
+
+
+def deepest_callback(root: str, frames: dict[str, int], calls: dict[str, set[str]]) -> int:
+    """Stack in use where ``root`` calls a port callback at the deepest (-1: it never does)."""
+    if root.startswith("__indirect"):
+        return 0
+    below = [deepest_callback(c, frames, calls) for c in calls.get(root, ())]
+    below = [b for b in below if b >= 0]
+    return frames.get(root, 0) + max(below) if below else -1
 
 
 def main(argv: list[str]) -> int:
@@ -48,9 +58,10 @@ def main(argv: list[str]) -> int:
         return 1
     for root in roots:
         depth, path = deepest(root, frames, calls)
-        indirect = sorted({t for f in path for t in calls.get(f, ()) if t.startswith("__indirect")})
         chain = " > ".join(f"{f} {frames.get(f, 0)}" for f in path)
-        print(f"{root}: {depth} bytes worst case ({chain})" + (" + a port callback" if indirect else ""))
+        at_callback = deepest_callback(root, frames, calls)
+        note = f"; {at_callback} bytes + the callback's own where it calls the port" if at_callback >= 0 else ""
+        print(f"{root}: {depth} bytes worst case ({chain}){note}")
     return 0
 
 
