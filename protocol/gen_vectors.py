@@ -7,7 +7,9 @@ line (so a small C reader can take it apart), of three kinds:
   ``wire`` bytes (hex). Both sides decode ``wire`` to ``body`` and encode ``body`` to ``wire``.
 * ``decode``: a byte stream (``wire``) and what a receiver finds in it: the valid ``frames``
   (bodies, in order) and the number of ``bad`` frames (CRC, length, COBS, over-long).
-* ``scenario`` then ``step`` lines: a freshly booted MCU (cold, empty program store, every
+* ``retained``: the retained block's 17 bytes for ``boot_count``, ``executed``, ``session``
+  (SPEC.md section 3); an MCU booting from it counts one more boot, a corrupted one is a cold boot.
+* ``scenario`` then ``step`` lines (``reset``: a warm reset instead of host bytes): a freshly booted MCU (cold, empty program store, every
   command taking 1000 ms, the clock standing at 0 ms) is fed each step's ``host`` bytes; ``mcu``
   is every byte it sends in answer (``frames`` names them, for people). Generated from
   protocol/mcu.py; the C library must send the same bytes.
@@ -27,7 +29,7 @@ from protocol import messages as M
 from protocol.config import LinkConfig, McuConfig
 from protocol.definitions import VERSION
 from protocol.frames import Frame, FrameDecoder, crc32, encode_frame, frame_body
-from protocol.mcu import McuLink
+from protocol.mcu import McuLink, retained_image
 
 VECTORS_PATH = Path(__file__).with_name("vectors") / "vectors.jsonl"
 
@@ -125,13 +127,21 @@ def _names(data: bytes) -> list[str]:
     return out
 
 
+RESET = b"reset"
+"""A step's host bytes that stand for a warm reset instead (RAM lost, retained block kept)."""
+
+
 def scenario(name: str, steps: list[tuple[str, bytes]]) -> Iterator[dict[str, Any]]:
-    """Run ``steps`` (comment, host bytes) through a freshly booted protocol.mcu at 0 ms."""
+    """Run ``steps`` (comment, host bytes or RESET) through a freshly booted protocol.mcu at 0 ms."""
     mcu = McuLink(LinkConfig(), McuConfig(duration=lambda raw: 1.0))
     booted = mcu.reset(0.0, cold=True) + mcu.poll(0.0)
     yield {"type": "scenario", "name": name}
     yield {"type": "step", "name": "boot", "host": "", "mcu": booted.hex(), "frames": _names(booted)}
     for comment, data in steps:
+        if data is RESET:
+            out = mcu.reset(0.0) + mcu.poll(0.0)
+            yield {"type": "step", "name": comment, "reset": 1, "host": "", "mcu": out.hex(), "frames": _names(out)}
+            continue
         out = mcu.feed(data, 0.0)
         yield {"type": "step", "name": comment, "host": data.hex(), "mcu": out.hex(), "frames": _names(out)}
 
@@ -149,6 +159,16 @@ def scenario_vectors() -> Iterator[dict[str, Any]]:
         ("seq 3 within the nak holdoff: held, ack", stream(3, 7, [0x82])),
         ("seq 1 fills the gap: 1, 2, 3 acted on", stream(1, 3, [0x80, 0x80])),
         ("ping", _wire(M.Ping(4242), session=S)),
+    ])
+    yield from scenario("warm reset and resume", [
+        ("hello", hello),
+        ("stream seq 0: L R U (L starts)", stream(0, 0, [0x80, 0x81, 0x82])),
+        ("a warm reset: reset_notice with executed 1 for session 5", RESET),
+        ("stream without a session: nak no_session", stream(1, 3, [0x80])),
+        ("hello session 6 with RESUME: executed 1 belongs to session 5", _wire(M.Hello(VERSION, 1, 6, 1))),
+        ("stream from index 1 again", _wire(M.Stream(1, bytes([0x81, 0x82])), seq=0, session=6)),
+        ("a reset again, then hello without RESUME: executed restarts at 0", RESET),
+        ("hello session 7", _wire(M.Hello(VERSION, 1, 7, 0))),
     ])
     chunk = 200
     upload = [("upload_begin", _wire(M.UploadBegin(len(PROGRAM), crc32(PROGRAM)), seq=0, session=S))]
@@ -187,8 +207,16 @@ def scenario_vectors() -> Iterator[dict[str, Any]]:
     ])
 
 
+def retained_vectors() -> Iterator[dict[str, Any]]:
+    for boot_count, executed, session in ((7, 1234, 3), (1, 0, 0), (0xFFFFFFFF, 0x89ABCDEF, 255)):
+        yield {"type": "retained", "name": f"retained {boot_count} {executed} {session}",
+               "boot_count": boot_count, "executed": executed, "session": session,
+               "image": retained_image(boot_count, executed, session).hex()}
+
+
 def generate() -> str:
-    lines = [json.dumps(v, sort_keys=False) for v in (*frame_vectors(), *decode_vectors(), *scenario_vectors())]
+    lines = [json.dumps(v, sort_keys=False)
+             for v in (*frame_vectors(), *decode_vectors(), *retained_vectors(), *scenario_vectors())]
     return "\n".join(lines) + "\n"
 
 

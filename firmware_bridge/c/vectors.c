@@ -225,6 +225,9 @@ static void check_step(const char *scenario, const char *name)
     get_string(line, "mcu", hexbuf, sizeof hexbuf);
     nwant = unhex(hexbuf, out, sizeof out);
     sent_len = 0;
+    if (get_int(line, "reset") == 1) {
+        mm_init(&mcu, &port, &retained, 1);   /* warm: the retained block and flash survive */
+    }
     for (i = 0; i < nhost; i++) {
         mm_rx_isr(&mcu, wire[i]);
         if (i % 256u == 255u) {
@@ -237,6 +240,37 @@ static void check_step(const char *scenario, const char *name)
         fail("the MCU sends other bytes", label);
         dump("expected", out, nwant);
         dump("got", sent, sent_len);
+    }
+    checked++;
+}
+
+static void check_retained(const char *name)
+{
+    uint8_t image[17];
+    mm_retained block;
+    uint32_t boot_count = (uint32_t)strtoul(strstr(line, "\"boot_count\": ") + 14, NULL, 10);
+    uint32_t executed = (uint32_t)strtoul(strstr(line, "\"executed\": ") + 12, NULL, 10);
+    uint8_t session = (uint8_t)get_int(line, "session");
+    get_string(line, "image", hexbuf, sizeof hexbuf);
+    if (unhex(hexbuf, block.bytes, sizeof block.bytes) != 17u) {
+        fail("retained image is not 17 bytes", name);
+        return;
+    }
+    mm_retained_image(image, boot_count, executed, session);
+    if (memcmp(image, block.bytes, 17u) != 0) {
+        fail("retained image differs", name);
+        dump("expected", block.bytes, 17u);
+        dump("got", image, 17u);
+    }
+    memset(flash, 0xFF, sizeof flash);
+    mm_init(&mcu, &port, &block, 1);          /* a warm boot from it counts one more boot */
+    if (mcu.boot_count != boot_count + 1u || mcu.executed != executed || mcu.counted_for != session) {
+        fail("a boot from the retained block reads other values", name);
+    }
+    block.bytes[5] ^= 0x01u;                  /* a stray write: the CRC no longer matches */
+    mm_init(&mcu, &port, &block, 1);
+    if (mcu.boot_count != 1u || mcu.executed != 0u || mcu.counted_for != 0u) {
+        fail("a corrupted retained block is not a cold boot", name);
     }
     checked++;
 }
@@ -257,6 +291,8 @@ int main(int argc, char **argv)
             check_frame(name);
         } else if (!strcmp(type, "decode")) {
             check_decode(name);
+        } else if (!strcmp(type, "retained")) {
+            check_retained(name);
         } else if (!strcmp(type, "scenario")) {
             strcpy(scenario, name);
             start_scenario();

@@ -40,3 +40,14 @@ def test_scenarios_cover_handshake_stream_selective_repeat_upload_and_refusals()
         assert name + "(" in steps, name
     held = [v for v in VECTORS if v["type"] == "step" and "Ack(1, 3, 1, 3)" in " ".join(v["frames"])]
     assert held, "a held mask of two frames"
+
+
+def test_retained_vectors_are_the_blocks_protocol_mcu_writes_and_reads():
+    from protocol.mcu import read_retained, retained_image
+    blocks = [v for v in VECTORS if v["type"] == "retained"]
+    assert any(v["image"] == "31524d4d07000000d204000003" "5ee97cf2" for v in blocks)   # SPEC.md section 3
+    for v in blocks:
+        image = bytes.fromhex(v["image"])
+        assert retained_image(v["boot_count"], v["executed"], v["session"]) == image
+        assert read_retained(image) == (v["boot_count"], v["executed"], v["session"])
+        assert read_retained(image[:5] + bytes([image[5] ^ 1]) + image[6:]) is None
