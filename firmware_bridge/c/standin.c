@@ -289,10 +289,13 @@ static int steps_of(const uint8_t *cmd, walk_t *w)
         w->heading = end;
         return 1;
     }
-    if ((op & 0xFEu) == MM_OP_FV90L) {
+    if ((op & 0xFEu) == MM_OP_FV90L) {       /* rounds the post: crosses the apex wall */
         int d2 = mod8(d + 2 * s);
         diag_step(w, x, d);
         diag_step(w, x + DX[d], d2);
+        if (w->dx[2] != w->dx[1] || w->dy[2] != w->dy[1]) {
+            return 0;
+        }
         w->heading = d2;
         return 1;
     }
