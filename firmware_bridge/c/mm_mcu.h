@@ -108,7 +108,7 @@ typedef struct mm_mcu {
     const mm_port *port;
     mm_retained *retained;
     /* UART receive ring: written by mm_rx_isr only (head), read by mm_poll only (tail) */
-    uint8_t rx[MM_CFG_RX_CAPACITY + 1u];   /* one slot stays free: full != empty */
+    volatile uint8_t rx[MM_CFG_RX_CAPACITY + 1u];  /* one slot stays free: full != empty */
     volatile uint16_t rx_head;
     volatile uint16_t rx_tail;
     volatile uint8_t rx_gap;           /* bytes were dropped; a 0x00 goes in before the next */
@@ -142,7 +142,7 @@ typedef struct mm_mcu {
     uint8_t moving;
     uint32_t motion_start;
     uint32_t motion_ms;
-    uint8_t fault_code;                /* mm_motion_fault() pending (0: none) */
+    volatile uint8_t fault_code;       /* mm_motion_fault() pending (0: none) */
     uint8_t motion_source;
     uint32_t motion_index;
     /* program store: two flash slots, the valid one with the higher generation is stored */

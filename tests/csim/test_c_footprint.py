@@ -17,3 +17,17 @@ def test_cortex_m4_build_links_and_its_stack_is_statically_bounded():
     depth = {m[0]: int(m[1]) for m in re.findall(r"^(\w+): (\d+) bytes worst case", out, re.M)}
     assert set(depth) >= {"mm_poll", "mm_rx_isr", "mm_init"}, out
     assert depth["mm_rx_isr"] < depth["mm_poll"], out        # the interrupt takes a few bytes only
+
+
+def test_the_library_needs_no_floating_point_and_nothing_of_libc_but_mem_functions():
+    import subprocess
+    from csim_support import C_DIR
+    require("arm-none-eabi-gcc")
+    make("arm", build="build/tests-default")
+    objects = [str(C_DIR / "build/tests-default/arm" / name) for name in ("mm_frame.o", "mm_mcu.o")]
+    listing = subprocess.run(["arm-none-eabi-objdump", "-d", *objects], capture_output=True, text=True, check=True).stdout
+    assert "<mm_poll>:" in listing
+    assert not re.search(r"\tv(add|sub|mul|div|mov|ldr|str|cvt|cmp|push|pop)", listing)   # no FPU instruction
+    undefined = subprocess.run(["arm-none-eabi-nm", "-u", *objects], capture_output=True, text=True, check=True).stdout
+    names = {line.split()[-1] for line in undefined.splitlines() if line.strip().startswith("U ")}
+    assert names and all(n.startswith("mm_") or n in ("memcpy", "memmove", "memset") for n in names), names
