@@ -4,7 +4,8 @@
 #   make standin        host stand-in firmware (pty or stdio), -O2
 #   make asan           the same with -fsanitize=address,undefined (the tests use this one)
 #   make vectors        checks protocol/vectors/vectors.jsonl against the C library
-#   make fuzz           libFuzzer target (clang), `make fuzz-run FUZZ_SECONDS=10` runs it
+#   make fuzz           libFuzzer target (clang), `make fuzz-run FUZZ_SECONDS=10` runs it,
+#                       `make fuzz-cov` reports the library's line coverage by the corpus
 #   make arm            Cortex-M4 build (arm-none-eabi-gcc -Os): size and stack usage
 #   make CONFIG='-DMM_CFG_PROGRAM_CAPACITY=16' BUILD=build/small standin   another configuration
 
@@ -24,7 +25,7 @@ FUZZ_SECONDS ?= 5
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os -ffunction-sections \
              -fdata-sections -fstack-usage -fcallgraph-info=su $(STRICT) -I$(PROTOCOL) -I. $(CONFIG)
 
-.PHONY: all standin asan vectors fuzz fuzz-run arm clean
+.PHONY: all standin asan vectors fuzz fuzz-run fuzz-cov arm clean
 all: standin asan vectors
 
 standin: $(BUILD)/mm_standin
@@ -53,6 +54,15 @@ fuzz-run: $(BUILD)/mm_fuzz
 	mkdir -p $(BUILD)/fuzz-corpus
 	$(BUILD)/mm_fuzz -max_total_time=$(FUZZ_SECONDS) -max_len=2048 -print_final_stats=1 \
 	    $(BUILD)/fuzz-corpus fuzz_corpus
+
+# line coverage of the library by the corpus (the kept seeds and what fuzz-run added)
+fuzz-cov: | $(BUILD)
+	mkdir -p $(BUILD)/fuzz-corpus
+	$(CLANG) -std=c99 -I$(PROTOCOL) -I. $(CONFIG) -g -O0 -fprofile-instr-generate -fcoverage-mapping \
+	    -fsanitize=fuzzer -o $(BUILD)/mm_fuzz_cov fuzz.c $(LIB)
+	LLVM_PROFILE_FILE=$(BUILD)/fuzz.profraw $(BUILD)/mm_fuzz_cov -runs=0 $(BUILD)/fuzz-corpus fuzz_corpus
+	llvm-profdata merge -o $(BUILD)/fuzz.profdata $(BUILD)/fuzz.profraw
+	llvm-cov report $(BUILD)/mm_fuzz_cov -instr-profile=$(BUILD)/fuzz.profdata $(LIB)
 
 arm: $(BUILD)/mm_standin | $(BUILD)
 	mkdir -p $(BUILD)/arm

@@ -1,6 +1,6 @@
 /* fuzz.c: a libFuzzer target for the frame decoder and the message handler.
  *
- * The input is a list of operations, each `op len data[len]`:
+ * The input is a list of operations, `op len data[len]` (ops 0, 1) or `op len` (the others):
  *   op % 6 == 0  raw bytes into the UART receive interrupt (the decoder sees them as they come)
  *   op % 6 == 1  a well-formed frame: data = msg seq session payload..., CRC and COBS added
  *                (a hello gets the right version, a session byte 0xFF means the current one),
@@ -117,6 +117,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         uint8_t op = data[at], len = data[at + 1];
         const uint8_t *chunk = data + at + 2;
         size_t i, n = size - at - 2u < len ? size - at - 2u : len;
+        if (op % 6u >= 2u) {
+            n = 0;                            /* len is the operation's parameter, no data */
+        }
         at += 2u + n;
         switch (op % 6u) {
         case 0:

@@ -77,29 +77,6 @@ mm_dec_result mm_decoder_push(mm_decoder *d, uint8_t byte)
     return MM_DEC_FRAME;
 }
 
-size_t mm_cobs_encode(uint8_t *out, const uint8_t *in, size_t n)
-{
-    size_t code_at = 0, write = 1, i;
-    uint8_t code = 1;
-    for (i = 0; i < n; i++) {
-        if (in[i] == 0u) {
-            out[code_at] = code;
-            code_at = write++;
-            code = 1;
-        } else {
-            out[write++] = in[i];
-            code++;
-            if (code == 0xFFu) {
-                out[code_at] = code;
-                code_at = write++;
-                code = 1;
-            }
-        }
-    }
-    out[code_at] = code;
-    return write;
-}
-
 /* A COBS encoder fed one byte at a time, straight into the output (no copy of the body). */
 typedef struct {
     uint8_t *out;

@@ -45,9 +45,6 @@ int mm_body_valid(const uint8_t *body, size_t n);
 size_t mm_encode_frame(uint8_t *out, uint8_t msg, uint8_t seq, uint8_t session,
                        const uint8_t *payload, size_t len);
 
-/* COBS-encode `n` bytes (n <= 254 * k) of `in` to `out` (no delimiters); returns the length. */
-size_t mm_cobs_encode(uint8_t *out, const uint8_t *in, size_t n);
-
 /* Wire length of a frame with a payload of `len` bytes (both delimiters included). */
 static inline size_t mm_wire_length(size_t len)
 {
