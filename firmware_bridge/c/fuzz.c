@@ -1,14 +1,19 @@
 /* fuzz.c: a libFuzzer target for the frame decoder and the message handler.
  *
- * The input is a list of operations, `op len data[len]` (ops 0, 1) or `op len` (the others):
- *   op % 6 == 0  raw bytes into the UART receive interrupt (the decoder sees them as they come)
- *   op % 6 == 1  a well-formed frame: data = msg seq session payload..., CRC and COBS added
+ * The input is a list of operations, `op len data[len]` (kinds 0, 1) or `op len` (the others);
+ * the kind is (op & 0x3F) % 6, bits 6 and 7 are flags:
+ *   kind 0  raw bytes into the UART receive interrupt (the decoder sees them as they come);
+ *                with bit 6 set the main loop does not run before the next operation, so the
+ *                receive ring can overflow
+ *   kind 1  a well-formed frame: data = msg seq session payload..., CRC and COBS added
  *                (a hello gets the right version, a session byte 0xFF means the current one),
  *                so the fuzzer reaches the handler behind the CRC
- *   op % 6 == 2  the clock advances by len * 8 ms (deadman, nak holdoff, status, motions)
- *   op % 6 == 3  a warm reset (retained block and flash kept)
- *   op % 6 == 4  the running motion fails (mm_motion_fault)
- *   op % 6 == 5  the UART stops taking bytes (len odd) or takes them again
+ *   kind 2  len main-loop passes 25 ms apart (motions run, programs end), or with bit 7
+ *                set one jump of len * len ms (deadman, nak holdoff, status)
+ *   kind 3  a warm reset (retained block and flash kept)
+ *   kind 4  the running motion fails (mm_motion_fault)
+ *   kind 5  the UART stops taking bytes (len bit 0) or takes them again; flash erase and
+ *           write fail (len bit 1: a worn sector, a driver error) or work again
  * After every operation the library's invariants are checked, and every byte the MCU sends must
  * decode as a valid frame. Build: make fuzz; run: make fuzz-run FUZZ_SECONDS=10. */
 #include <stdlib.h>
@@ -20,7 +25,7 @@ static mm_mcu mcu;
 static mm_retained retained;
 static uint8_t flash[2][MM_SLOT_SIZE];
 static uint32_t now;
-static int uart_blocked;
+static int uart_blocked, flash_broken;
 static mm_decoder out_decoder;
 
 #define CHECK(cond) do { if (!(cond)) { abort(); } } while (0)
@@ -40,10 +45,21 @@ static size_t uart(void *ctx, const uint8_t *data, size_t n)
     return n;
 }
 
+/* Busy is a safety rule: no erase or write while anything executes (SPEC.md section 5). */
+static void check_idle(void)
+{
+    CHECK(!mcu.moving && !mcu.running && mcu.stream_count == 0u);
+}
+
 static int erase(void *ctx, uint8_t slot)
 {
     (void)ctx;
     CHECK(slot < 2u);
+    check_idle();
+    CHECK(slot != mcu.active_slot);           /* the stored program is never erased */
+    if (flash_broken) {
+        return -1;
+    }
     memset(flash[slot], 0xFF, MM_SLOT_SIZE);
     return 0;
 }
@@ -53,6 +69,11 @@ static int fwrite_(void *ctx, uint8_t slot, uint32_t offset, const uint8_t *data
     size_t i;
     (void)ctx;
     CHECK(slot < 2u && offset <= MM_SLOT_SIZE && n <= MM_SLOT_SIZE - offset);
+    check_idle();
+    CHECK(slot != mcu.active_slot);           /* the stored program is never written over */
+    if (flash_broken) {
+        return -1;
+    }
     for (i = 0; i < n; i++) {
         flash[slot][offset + i] &= data[i];
     }
@@ -74,7 +95,13 @@ static uint32_t motion(void *ctx, const uint8_t *c, uint8_t len, uint8_t source,
     return (uint32_t)(c[0] & 0x0Fu) * 5u;
 }
 
-static const mm_port port = {NULL, tick, uart, erase, fwrite_, fread_, motion, NULL};
+static void halt(void *ctx)
+{
+    (void)ctx;
+    CHECK(mcu.moving);                        /* only a moving mouse is halted */
+}
+
+static const mm_port port = {NULL, tick, uart, erase, fwrite_, fread_, motion, halt};
 
 static void check_invariants(void)
 {
@@ -98,7 +125,6 @@ static void check_invariants(void)
     }
     if (mcu.staging) {
         CHECK(mcu.stage_fill <= mcu.stage_total && mcu.stage_total <= MM_CFG_PROGRAM_CAPACITY);
-        CHECK(!mcu.moving && !mcu.running);
     }
 }
 
@@ -109,6 +135,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     size_t at = 0;
     now = 1000u;
     uart_blocked = 0;
+    flash_broken = 0;
     memset(&retained, 0, sizeof retained);
     memset(flash, 0xFF, sizeof flash);
     mm_decoder_reset(&out_decoder);
@@ -117,11 +144,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         uint8_t op = data[at], len = data[at + 1];
         const uint8_t *chunk = data + at + 2;
         size_t i, n = size - at - 2u < len ? size - at - 2u : len;
-        if (op % 6u >= 2u) {
+        uint8_t kind = (uint8_t)((op & 0x3Fu) % 6u);
+        if (kind >= 2u) {
             n = 0;                            /* len is the operation's parameter, no data */
         }
         at += 2u + n;
-        switch (op % 6u) {
+        switch (kind) {
         case 0:
             for (i = 0; i < n; i++) {
                 mm_rx_isr(&mcu, chunk[i]);
@@ -144,7 +172,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             }
             break;
         case 2:
-            now += (uint32_t)len * 8u;
+            if (op & 0x80u) {
+                now += (uint32_t)len * len;
+                break;
+            }
+            for (i = 0; i < len; i++) {
+                now += 25u;
+                mm_poll(&mcu);
+                check_invariants();
+            }
             break;
         case 3:
             mm_init(&mcu, &port, &retained, 1);
@@ -155,9 +191,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             break;
         default:
             uart_blocked = len & 1u;
+            flash_broken = (len >> 1) & 1u;
             break;
         }
-        mm_poll(&mcu);
+        if (!(kind <= 1u && (op & 0x40u))) {
+            mm_poll(&mcu);
+        }
         check_invariants();
     }
     uart_blocked = 0;

@@ -28,6 +28,38 @@ def ops_framed(host: bytes) -> bytes:
     return bytes(out + bytes([2, 30]))
 
 
+def op_frame(message, seq: int = 0, session: int = 5) -> bytes:
+    from protocol import messages as M
+    frame = M.to_frame(message, seq=seq, session=session)
+    chunk = bytes([frame.msg, frame.seq, frame.session]) + frame.payload
+    return bytes([1, len(chunk)]) + chunk
+
+
+def long_run_seed() -> bytes:
+    """Upload, overflow the stream buffer, a run refused busy, an unattended run to its end,
+    and the receive ring overrun (raw bytes with no main loop between them)."""
+    from protocol import messages as M
+    from protocol.definitions import VERSION
+    from protocol.frames import crc32
+    program = bytes([0xC1, 0x05, 0x81, 0xA3, 0x02, 0xC0]) * 4
+    out = bytearray(op_frame(M.Hello(VERSION, 1, 5, 0), session=0))
+    out += op_frame(M.UploadBegin(len(program), crc32(program)), 0)
+    out += op_frame(M.UploadChunk(0, program), 1)
+    out += op_frame(M.UploadCommit(crc32(program)), 2)
+    for batch in range(3):                              # 96 commands for 64 slots
+        out += op_frame(M.Stream(32 * batch, bytes([0x81]) * 32), 3 + batch)
+    out += op_frame(M.Run(crc32(program), 1), 6)        # busy: stream commands wait
+    for stamp in range(2, 6):                           # they run; pings keep the host alive
+        out += bytes([2, 30]) + op_frame(M.Ping(stamp))
+    out += op_frame(M.Run(crc32(program), 1), 7)        # unattended
+    out += bytes([2, 120])                              # to its end
+    noise = bytes(range(1, 200))
+    for _ in range(4):                                  # 796 bytes into a 512-byte ring
+        out += bytes([0x40, len(noise)]) + noise
+    out += bytes([2, 1]) + op_frame(M.Ping(1)) + bytes([2, 1])   # the ring drains; resync
+    return bytes(out)
+
+
 def main() -> None:
     seeds: dict[str, bytearray] = {}
     name = ""
@@ -43,6 +75,7 @@ def main() -> None:
             seeds[name + " framed"] += ops_framed(host)
         elif v["type"] == "decode":
             seeds[f"decode {v['name']}"] = bytearray(ops_raw(bytes.fromhex(v["wire"])))
+    seeds["long run"] = bytearray(long_run_seed())
     out = HERE / "fuzz_corpus"
     out.mkdir(exist_ok=True)
     for data in seeds.values():
