@@ -53,6 +53,7 @@ $(BUILD)/mm_fuzz: fuzz.c $(LIB) $(HEADERS) | $(BUILD)
 fuzz-run: $(BUILD)/mm_fuzz
 	mkdir -p $(BUILD)/fuzz-corpus
 	$(BUILD)/mm_fuzz -max_total_time=$(FUZZ_SECONDS) -max_len=2048 -print_final_stats=1 \
+	    -artifact_prefix=$(BUILD)/ \
 	    $(BUILD)/fuzz-corpus fuzz_corpus
 
 # line coverage of the library by the corpus (the kept seeds and what fuzz-run added)
