@@ -50,6 +50,7 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
     """Every reporting command, in the variants that print different objects."""
     return [
         ["plan", HEADLINE, "--json"],
+        ["calibrate", str(ROOT / "timing_data" / "stuart"), "--model", "stuart", "--json"],
         ["plan", HEADLINE, "--planner", "fastest", "--timing", "classic", "--json"],
         ["plan", files["missing"], "--json"],
         ["demo", "--json", "--png", files["png"]],
@@ -57,6 +58,7 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
         ["maze", "check", "--json", HEADLINE, files["clean"], files["missing"]],
         ["maze", "generate", "--kind", "partial-braid", "--size", "5x5", "-o",
          files["generated"], "--json"],
+        ["explore", files["clean"], "--strategy", "fastest", "--json"],
         ["stream", HEADLINE, "--port", EMU, "--json", "--no-log"],
         ["flash", HEADLINE, "--port", EMU, "--json"],
         ["run", "--port", EMU, "--json", "--no-log"],
