@@ -6,6 +6,7 @@ from export.program import ProgramFile, compile_program, maze_digest, save_progr
 from micromouse.cli import main
 from planner.commands import parse_program
 from planner.formats import load_maze
+from planner.telemetry import read_telemetry
 
 from csim_support import StandIn
 
@@ -21,12 +22,13 @@ def test_the_cli_streams_flashes_and_runs_on_the_c_stand_in(tmp_path, capsys):
                                            maze_digest(maze), "fastest", "stuart", "pivot"))
     board = StandIn(tmp_path / "board", pty=True, maze_path=maze_path)
     try:
-        assert main(["stream", str(program), "--port", board.path, "--json", "--no-log"]) == 0
+        logs = tmp_path / "telemetry"
+        assert main(["stream", str(program), "--port", board.path, "--json", "--telemetry-dir", str(logs)]) == 0
         streamed = json.loads(capsys.readouterr().out)
         assert streamed["commands_executed"] == streamed["commands"] == 7
         assert main(["flash", str(program), "--port", board.path, "--json"]) == 0
         capsys.readouterr()
-        assert main(["run", str(program), "--port", board.path, "--json"]) == 0
+        assert main(["run", str(program), "--port", board.path, "--json", "--telemetry-dir", str(logs)]) == 0
         capsys.readouterr()
     finally:
         board.stop()
@@ -34,3 +36,5 @@ def test_the_cli_streams_flashes_and_runs_on_the_c_stand_in(tmp_path, capsys):
     assert [r.index for r in ran if r.source == "stream"] == list(range(7))
     assert [r.index for r in ran if r.source == "program"] == list(range(7))
     assert board.view.at_goal() and not board.view.crashes
+    tables = sorted(logs.rglob("*.csv"))
+    assert len(tables) == 2 and all([r.index for r in read_telemetry(t)] == list(range(7)) for t in tables)
