@@ -11,6 +11,10 @@ from protocol.definitions import CONSTANTS
 
 RESUME = 0x01          # hello.flags bit 0
 RUN_UNATTENDED = 0x01  # run.flags bit 0: no host-silence stop for this run
+TELEMETRY_CRASHED = 0x01  # telemetry.flags bit 0: the command ended against a wall
+POSE_UNKNOWN = 0xFF    # telemetry.x / y / heading when the MCU does not know its pose
+WALL_BITS = {"N": 0x01, "E": 0x02, "S": 0x04, "W": 0x08}   # telemetry.walls: a wall there
+SENSED_SHIFT = 4       # telemetry.walls bits 4..7: that direction was sensed (N, E, S, W)
 _MS = 1000.0
 
 
@@ -79,7 +83,9 @@ class McuConfig:
     program_capacity: int = 4096
     firmware_version: int = 1
     telemetry: bool = True
-    duration: Callable[[bytes], float] = field(default=lambda raw: 0.0)
+    # Runs one command on the actuators: its duration in seconds, or a MotionOutcome that also
+    # says where the mouse ended, what its sensors saw there, and whether it hit a wall.
+    duration: Callable[[bytes], "float | MotionOutcome"] = field(default=lambda raw: 0.0)
     # How fast the main loop takes bytes out of the RX ring (bytes/s of ``now``). None: as fast
     # as they arrive (no ring is modelled). A number: ``feed`` puts bytes into a ring of
     # ``rx_capacity`` bytes (the rest are dropped and counted as an overflow), and the MCU
@@ -93,6 +99,37 @@ class McuConfig:
     tx_rate: float | None = None
     tx_capacity: int = 512
     tx_lead: float = 0.002
+
+
+@dataclass(frozen=True, slots=True)
+class MotionOutcome:
+    """What one motion did (``McuConfig.duration`` may return it instead of a float): the
+    fields of its telemetry record (SPEC.md section 4, ``telemetry``). ``crashed``: the motion
+    hit a wall after ``duration`` seconds, so the MCU stops as SPEC.md section 5 says (crash)."""
+
+    duration: float
+    x: int = POSE_UNKNOWN
+    y: int = POSE_UNKNOWN
+    heading: int = POSE_UNKNOWN
+    walls: int = 0
+    crashed: bool = False
+
+
+def walls_byte(present: str, sensed: str) -> int:
+    """``telemetry.walls`` from ``NESW`` letters: walls seen, and directions sensed."""
+    byte = 0
+    for letter in sensed:
+        byte |= WALL_BITS[letter] << SENSED_SHIFT
+    for letter in present:
+        byte |= WALL_BITS[letter] | WALL_BITS[letter] << SENSED_SHIFT
+    return byte
+
+
+def walls_letters(byte: int) -> tuple[str, str]:
+    """(walls present, directions sensed) as ``NESW`` letters, from ``telemetry.walls``."""
+    present = "".join(k for k, bit in WALL_BITS.items() if byte & bit and byte & bit << SENSED_SHIFT)
+    sensed = "".join(k for k, bit in WALL_BITS.items() if byte & bit << SENSED_SHIFT)
+    return present, sensed
 
 
 class McuState(IntEnum):

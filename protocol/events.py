@@ -102,10 +102,36 @@ class RunLost:
 
 @dataclass(frozen=True, slots=True)
 class RunFailed:
-    """The MCU refused run request ``request`` (``error``: no_program, busy ...)."""
+    """Run request ``request`` failed: the MCU refused it (``error``: no_program, busy ...; the
+    MCU's error frame arrives before the run's ack, and the host matches it to the oldest run
+    request in flight), or the running program crashed into a wall (``error`` "crash")."""
 
     request: int
     program_crc: int
+    error: str
+
+
+@dataclass(frozen=True, slots=True)
+class Crashed:
+    """The mouse drove into a wall (``error(crash)``): the command ``index`` of ``source``
+    ("stream" or "program") stopped against it, the MCU ended the stream or program run and the
+    session (SPEC.md section 5, crash). ``discarded`` stream commands will not run and are not
+    resent; the host's stream index continues from ``executed`` (streaming again resumes)."""
+
+    source: str
+    index: int
+    executed: int
+    discarded: int
+
+
+@dataclass(frozen=True, slots=True)
+class UploadFailed:
+    """The MCU refused the upload of ``length`` bytes with CRC ``crc`` (``error`` names why:
+    upload_too_large, upload_crc_mismatch, busy ...); the rest of it is dropped, not resent.
+    Its previous stored program is unchanged."""
+
+    length: int
+    crc: int
     error: str
 
 
@@ -130,4 +156,4 @@ class McuError:
 
 Event = Union[Connected, Executed, TelemetryReceived, McuReset, SessionLost, Stopped, ProgramStored,
               LinkLost, LinkRestored, RunStarted, RunFinished, RunLost, RunFailed, UploadRestarted,
-              McuError]
+              UploadFailed, Crashed, McuError]

@@ -28,11 +28,11 @@ from typing import Callable, Iterable, Union
 from protocol import messages as M
 from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuState, seq_distance as _seq_distance
 from protocol.definitions import CONSTANTS, ERROR_CODES, VERSION
-from protocol.errors import (FrameError, MessageError, OpcodeError, ProtocolTimeoutError, ResumeError,
+from protocol.errors import (FrameError, LinkStateError, MessageError, OpcodeError, ProtocolTimeoutError, ResumeError,
                              VersionMismatchError)
-from protocol.events import (Connected, Event, Executed, LinkLost, LinkRestored, McuError, McuReset,
+from protocol.events import (Connected, Crashed, Event, Executed, LinkLost, LinkRestored, McuError, McuReset,
                              ProgramStored, RunFailed, RunFinished, RunLost, RunStarted, SessionLost,
-                             Stopped, TelemetryReceived, UploadRestarted)
+                             Stopped, TelemetryReceived, UploadFailed, UploadRestarted)
 from protocol.frames import MAX_PAYLOAD, Frame, FrameDecoder, crc32, encode_frame
 from protocol.opcodes import Motion, encode_motion, split_commands
 
@@ -156,6 +156,9 @@ class HostLink:
         self.session = 0
         self._next_session = (first_session - 1) % 255 + 1
         self._my_sessions: set[int] = set()
+        # resume(): (session, executed, sent) of an earlier host whose stream this one continues
+        self._resume_from: tuple[int, int, int | None] | None = None
+        self._foreign_sessions: set[int] = set()
         self._resume = False
         self.identify: M.Identify | None = None
         self._decoder = FrameDecoder()
@@ -215,6 +218,37 @@ class HostLink:
         """Start the handshake at the next poll."""
         if self.state is HostState.IDLE:
             self._begin_handshake(resume=False)
+
+    def resume(self, session: int, executed: int, *, sent: int | None = None) -> None:
+        """Continue the stream of an earlier host, e.g. a process that died mid-stream.
+
+        ``session`` is the session that host last had (its :attr:`session`, saved while it ran),
+        ``executed`` the stream index it had confirmed (its :attr:`executed`) and ``sent``, if
+        known, the index after the last command it sent. Call it instead of :meth:`connect`,
+        before queuing anything. The handshake is a hello with RESUME under a new session id;
+        the MCU flushes its stream buffer and keeps its executed count. The host then accepts
+        the MCU's ``identify`` only if its ``retained_session`` is ``session`` and its
+        ``executed`` lies in ``executed .. sent`` (else ResumeError: another host ran in
+        between, or a cold boot lost the count), and continues from the MCU's count:
+        :attr:`executed`, :attr:`queued_index` and the indices :meth:`stream` returns start
+        there, so nothing the earlier host streamed runs twice and nothing is skipped."""
+        if not 1 <= session <= 255:
+            raise LinkStateError(f"resume: session {session} is not 1..255")
+        if (self.state is not HostState.IDLE or self.identify is not None or self.queued_index
+                or self._outbox or self._my_sessions):
+            raise LinkStateError("resume() must come first: before connect, stream, upload or run")
+        if executed < 0 or (sent is not None and sent < executed):
+            raise LinkStateError(f"resume: executed {executed}, sent {sent} are not an index range")
+        self._resume_from = (session, executed, sent)
+        self._foreign_sessions.add(session)
+        self._my_sessions.add(session)
+        self._begin_handshake(resume=True)
+
+    @property
+    def resume_point(self) -> tuple[int, int, int]:
+        """(session, executed, sent): what :meth:`resume` needs to continue this host's stream
+        from another process; save it as it changes (after Connected and Executed events)."""
+        return self.session, self.executed, self.sent_index
 
     def stream(self, commands: Iterable[Motion | bytes]) -> range:
         """Queue motion commands, one stream index each; returns their indices.
@@ -409,6 +443,14 @@ class HostLink:
                 if now - self._inflight[0].sent_at > guard:
                     self._on_nak(message.ack_seq, now, out)
             return
+        if isinstance(message, M.Telemetry) and frame.session in self._my_sessions:
+            # best effort and unsequenced: a record queued before the MCU ended the session
+            # (a crash's own record comes after its error: control frames go first) still counts
+            if message.source == 1 and self._runs and not self._runs[0].started:
+                self._runs[0].started = True
+                events.append(RunStarted(self._runs[0].request, self._runs[0].program_crc))
+            events.append(TelemetryReceived(message))
+            return
         if frame.session != self.session or self.session == 0:
             if self.state is HostState.CONNECTED and isinstance(message, M.Nak) and (
                     frame.session == 0 or message.code == _ERR["no_session"]):
@@ -426,11 +468,6 @@ class HostLink:
             else:
                 self._mark_held(message.expected_seq, message.held)
                 self._on_nak(message.expected_seq, now, out)
-        elif isinstance(message, M.Telemetry):
-            if message.source == 1 and self._runs and not self._runs[0].started:
-                self._runs[0].started = True
-                events.append(RunStarted(self._runs[0].request, self._runs[0].program_crc))
-            events.append(TelemetryReceived(message))
         elif isinstance(message, M.ProgramStored):
             self._uploading = None
             events.append(ProgramStored(message.length, message.crc))
@@ -438,14 +475,53 @@ class HostLink:
             upload_failed = message.code in (_ERR["upload_crc_mismatch"], _ERR["upload_bad_offset"],
                                              _ERR["upload_too_large"], _ERR["upload_incomplete"],
                                              _ERR["upload_not_begun"])
+            name = _ERR_NAME.get(message.code, "?")
             if upload_failed or (message.code == _ERR["busy"] and message.ref_msg in _UPLOAD_IDS):
                 if self._uploading is not None:   # the rest of it can only fail too: drop it
                     self._outbox = deque(i for i in self._outbox if not isinstance(i, _UPLOAD_PARTS))
+                    program = self._uploading.program
+                    events.append(UploadFailed(len(program), crc32(program), name))
                 self._uploading = None
-            if message.ref_msg == M.Run.ID and self._runs and not self._runs[-1].started:
-                run = self._runs.pop()
-                events.append(RunFailed(run.request, run.program_crc, _ERR_NAME.get(message.code, "?")))
-            events.append(McuError(message.code, _ERR_NAME.get(message.code, "?"), message.ref_msg, message.detail))
+            events.append(McuError(message.code, name, message.ref_msg, message.detail))
+            if message.code == _ERR["crash"]:
+                self._on_crash(message, events)
+            elif message.ref_msg == M.Run.ID:
+                self._run_refused(name, events)
+
+    def _run_refused(self, name: str, events: list[Event]) -> None:
+        """error(ref_msg = run): the MCU sends it while handling the run frame, before that
+        frame's ack, so the refused run is the oldest one still in flight (or, if an ack
+        overtook the error, the newest acknowledged run not seen running)."""
+        for item in self._inflight:
+            if item.run is not None:
+                run, item.run = item.run, None    # its ack, when it comes, starts nothing
+                events.append(RunFailed(run.request, run.program_crc, name))
+                return
+        if self._runs and not self._runs[-1].started:
+            run = self._runs.pop()
+            events.append(RunFailed(run.request, run.program_crc, name))
+
+    def _on_crash(self, message: M.Error, events: list[Event]) -> None:
+        """error(crash): the MCU stopped against a wall and ends the session (SPEC.md 5)."""
+        if message.ref_msg == M.Run.ID:
+            if self._runs:
+                run = self._runs.pop(0)
+                events.append(RunFailed(run.request, run.program_crc, "crash"))
+            else:
+                self._run_refused("crash", events)
+            source = "program"
+        else:
+            source = "stream"
+            # the MCU counted the crashed command executed before it started (at most once)
+            self._note_executed(message.detail + 1, events)
+        discarded = self._discard_stream(events, "crashed into a wall")
+        events.append(Crashed(source, message.detail, self.executed, discarded))
+        if self._stop_pending:        # a stop in flight is still confirmed by its own answer
+            return
+        self.session = 0
+        self.state = HostState.IDLE
+        if self._outbox:
+            self._begin_handshake(resume=True)
 
     # ---- handshake, reset and resume ------------------------------------------------------
 
@@ -454,6 +530,8 @@ class HostLink:
             if item.run is not None:   # it may or may not have arrived: never resent blindly
                 self._lost(events, item.run, "unacked", "session changed before the run was acknowledged")
         self.state = HostState.HANDSHAKING
+        while self._next_session in self._foreign_sessions:   # never reopen the earlier host's
+            self._next_session = self._next_session % 255 + 1
         self.session = self._next_session
         self._next_session = self._next_session % 255 + 1
         self._my_sessions.add(self.session)
@@ -475,7 +553,17 @@ class HostLink:
         if self._hello_tries == 1 and self.rtt.srtt is None:
             self.rtt.sample(now - self._hello_at)     # the first RTT sample: an unrepeated hello
         executed = identify.executed
-        if self._resume:
+        if self._resume_from is not None:
+            session, confirmed, sent = self._resume_from
+            if identify.retained_session != session:
+                raise ResumeError(f"the MCU's executed count belongs to session {identify.retained_session}, "
+                                  f"not {session}: another host streamed since, or it rebooted cold")
+            if executed < confirmed or (sent is not None and executed > sent):
+                upper = "" if sent is None else f"..{sent}"
+                raise ResumeError(f"the MCU says {executed} commands ran; the earlier host knew {confirmed}{upper}")
+            self._resume_from = None
+            self.executed = self.sent_index = self.queued_index = self._base = executed
+        elif self._resume:
             if identify.retained_session not in self._my_sessions:
                 raise ResumeError("the MCU rebooted without its retained executed count "
                                   f"(session {identify.retained_session}); cannot tell which commands ran")
@@ -551,9 +639,8 @@ class HostLink:
             return
         self._begin_handshake(resume=True, events=events)
 
-    def _stop_done(self, executed: int, events: list[Event]) -> None:
-        self._stop_pending = False
-        self._note_executed(executed, events)
+    def _discard_stream(self, events: list[Event], reason: str) -> int:
+        """The MCU ended the stream (stop, crash): drop what did not run; returns how many."""
         discarded = self.queued_index - self.executed
         self._commands.clear()
         self._base = self.executed
@@ -561,11 +648,17 @@ class HostLink:
         self._outbox = deque(i for i in self._outbox if not isinstance(i, _StreamTo))
         for item in self._inflight:
             if item.run is not None:
-                self._lost(events, item.run, "unacked", "stopped")
-        for run in self._runs:                 # stop ends a running program too
-            self._lost(events, run, "running" if run.started else "acked", "stopped")
+                self._lost(events, item.run, "unacked", reason)
+        for run in self._runs:                 # it ends a running program too
+            self._lost(events, run, "running" if run.started else "acked", reason)
         self._runs.clear()
         self._inflight.clear()
+        return discarded
+
+    def _stop_done(self, executed: int, events: list[Event]) -> None:
+        self._stop_pending = False
+        self._note_executed(executed, events)
+        discarded = self._discard_stream(events, "stopped")
         events.append(Stopped(self._stop_id, self.executed, discarded))
         self.session = 0
         self.state = HostState.IDLE

@@ -4,14 +4,15 @@ The code lives in ``protocol.host`` (HostLink), ``protocol.mcu`` (McuLink), ``pr
 (LinkConfig, McuConfig) and ``protocol.events`` (what the host reports).
 """
 
-from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuConfig, McuState
-from protocol.events import (Connected, Event, Executed, LinkLost, LinkRestored, McuError, McuReset,
+from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuConfig, McuState, MotionOutcome
+from protocol.events import (Connected, Crashed, Event, Executed, LinkLost, LinkRestored, McuError, McuReset,
                              ProgramStored, RunFailed, RunFinished, RunLost, RunStarted, SessionLost,
-                             Stopped, TelemetryReceived, UploadRestarted)
+                             Stopped, TelemetryReceived, UploadFailed, UploadRestarted)
 from protocol.host import HostLink, HostState
 from protocol.mcu import ActuatorRecord, McuLink
 
-__all__ = ["RESUME", "RUN_UNATTENDED", "LinkConfig", "McuConfig", "Connected", "Event", "Executed", "LinkLost",
-           "LinkRestored", "McuError", "McuReset", "ProgramStored", "RunFailed", "RunFinished",
-           "RunLost", "RunStarted", "SessionLost", "Stopped", "TelemetryReceived", "UploadRestarted",
+__all__ = ["RESUME", "RUN_UNATTENDED", "LinkConfig", "McuConfig", "MotionOutcome", "Connected", "Crashed",
+           "Event", "Executed", "LinkLost", "LinkRestored", "McuError", "McuReset", "ProgramStored",
+           "RunFailed", "RunFinished", "RunLost", "RunStarted", "SessionLost", "Stopped",
+           "TelemetryReceived", "UploadFailed", "UploadRestarted",
            "HostLink", "HostState", "McuLink", "McuState", "ActuatorRecord"]

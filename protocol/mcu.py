@@ -15,7 +15,8 @@ from collections import deque
 from dataclasses import dataclass
 
 from protocol import messages as M
-from protocol.config import RESUME, RUN_UNATTENDED, LinkConfig, McuConfig, McuState, seq_distance
+from protocol.config import (RESUME, RUN_UNATTENDED, TELEMETRY_CRASHED, LinkConfig, McuConfig, McuState,
+                             MotionOutcome, seq_distance)
 from protocol.definitions import CONSTANTS, ERROR_CODES, VERSION
 from protocol.errors import FrameError, MessageError, OpcodeError
 from protocol.frames import Frame, FrameDecoder, crc32, encode_frame
@@ -77,6 +78,7 @@ class McuLink:
         self.log: list[ActuatorRecord] = []
         # RX ring diagnostics, kept across resets for tests: overflow bursts and bytes dropped
         self.rx_overflows = 0
+        self.crashes = 0                       # motions that ended against a wall
         self.rx_dropped = 0
         self.rx_peak = 0
         self.tx_peak = 0
@@ -462,7 +464,8 @@ class McuLink:
                     continue
                 raw = self._program_commands[self.program_pc]
                 self._start(raw, "program", self.program_pc, now)
-                self.program_pc += 1
+                if self.program_pc is not None:        # None: it crashed, the run ended
+                    self.program_pc += 1
             elif self.buffer:
                 raw = self.buffer.popleft()
                 # at most once: executed advances (and is retained) before the motion starts
@@ -481,10 +484,24 @@ class McuLink:
         return self._flush(now)
 
     def _start(self, raw: bytes, source: str, index: int, now: float) -> None:
-        duration = self.mcu.duration(raw)
+        result = self.mcu.duration(raw)
+        outcome = result if isinstance(result, MotionOutcome) else MotionOutcome(float(result))
         self.log.append(ActuatorRecord(source, index, raw))
-        self.busy_until = now + duration
+        self.busy_until = now + outcome.duration
         if self.mcu.telemetry:
             tick = int((now - self.boot_time) * _MS) & 0xFFFFFFFF
             self._queue(M.Telemetry(index & 0xFFFFFFFF, raw[0], 0 if source == "stream" else 1, tick,
-                                    int(duration * _MS), 0, 0))
+                                    int(outcome.duration * _MS), 0, 0, outcome.x, outcome.y,
+                                    outcome.heading, outcome.walls,
+                                    TELEMETRY_CRASHED if outcome.crashed else 0))
+        if outcome.crashed:
+            self._crash(source, index, now)
+
+    def _crash(self, source: str, index: int, now: float) -> None:
+        """SPEC.md section 5, crash: the mouse is against a wall. error(crash) goes out in the
+        session it happened in, then the session ends as for a stop (stream buffer flushed,
+        program ended, state stopped, last_stop_id unchanged) and a status says so."""
+        self.crashes += 1
+        self._error("crash", M.Stream.ID if source == "stream" else M.Run.ID, index)
+        self._end_session()
+        self._status(now)

@@ -226,6 +226,22 @@ class Telemetry(Message):
     duration_ticks: int  # u32
     speed_mm_s: int  # i16: measured mean speed (0: not measured)
     position_error_mm: int  # i16: measured position error at the end (0: not measured)
+    # u8: pose after the command: lattice x in half cells (a cell centre is 2*cell_x + 1);
+    # 255: pose not known
+    x: int
+    # u8: pose after the command: lattice y in half cells (a cell centre is 2*cell_y + 1);
+    # 255: pose not known
+    y: int
+    # u8: pose after the command: 0..7 in 45-degree steps clockwise from north (0 N, 2 E, 4 S,
+    # 6 W); 255: not known
+    heading: int
+    # u8: walls the sensors saw at the end pose, absolute: bits 0..3 = a wall N, E, S, W; bits
+    # 4..7 = direction N, E, S, W was sensed (a clear low bit with its high bit set is a
+    # sensed opening); 0: nothing sensed
+    walls: int
+    # u8: bit 0 CRASHED: the command ended against a wall (the pose is where the mouse
+    # stopped; error(crash) follows); bits 1..7 reserved, sent 0, ignored
+    flags: int
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,7 +13,7 @@
 #include <stdint.h>
 
 /* ---- version and constants ----------------------------------------------------------- */
-#define MM_PROTOCOL_VERSION 0x77EAABD4UL  /* definitions hash, exchanged in hello/identify */
+#define MM_PROTOCOL_VERSION 0x008A6DB5UL  /* definitions hash, exchanged in hello/identify */
 #define MM_PROTOCOL_MAJOR 1u
 #define MM_SEQ_BITS 8u
 #define MM_MAX_PAYLOAD 240u
@@ -58,7 +58,7 @@
     X(ACK, 0x82u, 11u, 0, 0, 0) \
     X(NAK, 0x83u, 4u, 0, 0, 0) \
     X(STATUS, 0x84u, 31u, 0, 0, 0) \
-    X(TELEMETRY, 0x85u, 18u, 0, 0, 0) \
+    X(TELEMETRY, 0x85u, 23u, 0, 0, 0) \
     X(RESET_NOTICE, 0x86u, 10u, 0, 0, 0) \
     X(ERROR, 0x87u, 6u, 0, 0, 0) \
     X(PROGRAM_STORED, 0x88u, 8u, 0, 0, 0)
@@ -168,7 +168,7 @@
 
 /* telemetry: One executed motion command (best effort; status.executed is authoritative). */
 #define MM_MSG_TELEMETRY 0x85u
-#define MM_TELEMETRY_SIZE 18u
+#define MM_TELEMETRY_SIZE 23u
 #define MM_TELEMETRY_SEQUENCED 0
 #define MM_TELEMETRY_INDEX_OFFSET 0u  /* uint32_t: stream index, or program command index when running a program */
 #define MM_TELEMETRY_OPCODE_OFFSET 4u  /* uint8_t: the command's first opcode byte */
@@ -177,6 +177,11 @@
 #define MM_TELEMETRY_DURATION_TICKS_OFFSET 10u  /* uint32_t */
 #define MM_TELEMETRY_SPEED_MM_S_OFFSET 14u  /* int16_t: measured mean speed (0: not measured) */
 #define MM_TELEMETRY_POSITION_ERROR_MM_OFFSET 16u  /* int16_t: measured position error at the end (0: not measured) */
+#define MM_TELEMETRY_X_OFFSET 18u  /* uint8_t: pose after the command: lattice x in half cells (a cell centre is 2*cell_x + 1); 255: pose not known */
+#define MM_TELEMETRY_Y_OFFSET 19u  /* uint8_t: pose after the command: lattice y in half cells (a cell centre is 2*cell_y + 1); 255: pose not known */
+#define MM_TELEMETRY_HEADING_OFFSET 20u  /* uint8_t: pose after the command: 0..7 in 45-degree steps clockwise from north (0 N, 2 E, 4 S, 6 W); 255: not known */
+#define MM_TELEMETRY_WALLS_OFFSET 21u  /* uint8_t: walls the sensors saw at the end pose, absolute: bits 0..3 = a wall N, E, S, W; bits 4..7 = direction N, E, S, W was sensed (a clear low bit with its high bit set is a sensed opening); 0: nothing sensed */
+#define MM_TELEMETRY_FLAGS_OFFSET 22u  /* uint8_t: bit 0 CRASHED: the command ended against a wall (the pose is where the mouse stopped; error(crash) follows); bits 1..7 reserved, sent 0, ignored */
 
 /* reset_notice: Sent once after boot, and repeated with status until a hello arrives. */
 #define MM_MSG_RESET_NOTICE 0x86u
@@ -222,6 +227,7 @@
 #define MM_ERR_BUSY 16u
 #define MM_ERR_HOST_SILENT 17u
 #define MM_ERR_RX_OVERFLOW 18u
+#define MM_ERR_CRASH 19u
 
 /* ---- MCU states (status.state) ---------------------------------------------------------- */
 #define MM_STATE_NO_SESSION 0u
