@@ -11,10 +11,12 @@ for every command, error codes) and adds what a real board has around it:
   Loaded from a TOML (``--truth FILE``): a timing model file plus an ``[effects]`` table; the
   default (``firmware_bridge/truth/default.toml``) differs from every planner preset;
 * the **maze**: every motion is walked through the planner's lattice (``planner.fastest``);
-  a motion that would cross a wall stops the mouse where it hits, sends ``error`` with code
-  :data:`CRASH_CODE` (detail = the command's index), telemetry for the partial motion, and
-  ends the session like a stop. A stream that starts at index 0, or a program run, starts from
-  the maze's start pose (the operator puts the mouse back);
+  a motion that would cross a wall stops the mouse where it hits: the protocol's crash
+  (``error(crash)``, detail = the command's index, then the session ends like a stop; SPEC.md
+  section 5). Every command's telemetry carries the pose after it and the walls the mouse's
+  sensors saw there (``EmulatorConfig.sensors``: front, left and right by default, as a real
+  mouse's), so a host re-plans from telemetry alone, over any link. A stream that starts at
+  index 0, or a program run, starts from the maze's start pose (the operator puts the mouse back);
 * the **UART**: two :class:`Wire` directions paced at the baud rate (10 bits a byte), with a
   latency and wire faults (bit flips, dropped, duplicated and inserted garbage bytes) drawn
   from the seed; a **finite RX ring** (``McuConfig.rx_rate``: the main loop's drain rate)
@@ -44,20 +46,18 @@ from planner.errors import PlannerError
 from planner.fastest import command_steps, lattice_open, start_pose
 from planner.maze import Heading, Maze
 from planner.timing import MotionContext, TimingModel, from_dict, try_duration, turn_kind
-from protocol import messages as M
 from protocol.definitions import ERROR_CODES, VERSION
 from protocol.errors import OpcodeError
-from protocol.frames import FrameDecoder, encode_frame
 from protocol.opcodes import decode_command
 
-from protocol.config import LinkConfig, McuConfig, McuState
+from protocol.config import POSE_UNKNOWN, LinkConfig, McuConfig, McuState, MotionOutcome, walls_byte
 from protocol.mcu import McuLink
 
 TRUTH_DIR = Path(__file__).with_name("truth")
 DEFAULT_TRUTH = TRUTH_DIR / "default.toml"
-CRASH_CODE: int = ERROR_CODES.get("crashed", 0x40)
-"""The ``error`` code of a crash into a wall. protocol v1 lists no such code; the emulator
-uses 0x40, the first code above the protocol's table, until the protocol defines one."""
+CRASH_CODE: int = ERROR_CODES["crash"]
+"""The protocol's ``error`` code of a crash into a wall (SPEC.md section 5, crash)."""
+SENSOR_SIDES = {"front": 0, "right": 2, "back": 4, "left": 6}   # eighths clockwise from the heading
 
 _EFFECT_KEYS = ("command_overhead_s", "turn_entry_gain", "pivot_entry_s_per_mps",
                 "sag_per_minute", "noise")
@@ -227,6 +227,8 @@ class EmulatorConfig:
     program_capacity: int = 4096
     rx_rate: float | None = None         # RX ring drain, bytes/s (None: 2x the line rate)
     telemetry: bool = True
+    # the directions the mouse's wall sensors look, relative to its heading (at a cell centre)
+    sensors: tuple[str, ...] = ("front", "left", "right")
     version: int = VERSION
     link: LinkConfig = LinkConfig()
 
@@ -277,10 +279,9 @@ class Emulator:
         self._grid = lattice_open(maze)
         self.mouse = MouseState(start_pose(maze))
         self.crashes: list[CrashReport] = []
-        # walls the mouse's sensors saw after each command, by (source, index): protocol v1
-        # telemetry has no field for them, so only an in-process host can read them
-        self.sensed: dict[tuple[str, int], str] = {}
-        self._crash_pending: CrashReport | None = None
+        unknown = sorted(set(config.sensors) - set(SENSOR_SIDES))
+        if unknown:
+            raise ValueError(f"unknown sensor direction {unknown[0]!r} (known: {', '.join(SENSOR_SIDES)})")
         self.now = 0.0
         self.resets = 0
         self._next_reset = self._draw_reset(0.0)
@@ -310,19 +311,19 @@ class Emulator:
         except (OpcodeError, ValueError):
             return None
 
-    def _duration(self, raw: bytes) -> float:
-        """McuLink's hook: run one command on the emulated mouse; returns its true seconds."""
+    def _duration(self, raw: bytes) -> MotionOutcome:
+        """McuLink's hook: run one command on the emulated mouse; returns its true seconds, the
+        pose it ended in, what its sensors saw there, and whether it hit a wall."""
         source, index, following = self._context()
         if index == 0:       # a fresh stream or a program run starts at the start pose
             self.mouse = MouseState(start_pose(self.maze))
         command = self._decode(raw)
         if command is None:  # BEGIN / EXPLORE: no motion
-            return 0.0
+            return self._outcome(0.0)
         mouse = self.mouse
         model = self.truth.model
         if mouse.crashed:
-            self._crash(source, index, command, mouse.pose, (mouse.pose[0], mouse.pose[1]))
-            return 0.0
+            return self._crash(source, index, command, mouse.pose, (mouse.pose[0], mouse.pose[1]), 0.0)
         entry = mouse.speed
         exit_ = model.entry_speed(following) if command.op.is_straight else 0.0
         if command.op.is_straight and following is None:
@@ -333,8 +334,7 @@ class Emulator:
         walk = command_steps(command, mouse.pose)
         x, y, heading = mouse.pose
         if walk is None:
-            self._crash(source, index, command, mouse.pose, (x, y))
-            return 0.0
+            return self._crash(source, index, command, mouse.pose, (x, y), 0.0)
         steps, end_heading = walk
         for done, (dx, dy) in enumerate(steps):
             nx, ny = x + dx, y + dy
@@ -342,54 +342,31 @@ class Emulator:
             if not inside or not self._grid[nx, ny]:
                 fraction = done / max(len(steps), 1)
                 mouse.pose = (x, y, heading)
-                self._crash(source, index, command, mouse.pose, (nx, ny))
                 mouse.driving_s += t * fraction
-                return t * fraction
+                return self._crash(source, index, command, mouse.pose, (nx, ny), t * fraction)
             x, y = nx, ny
         mouse.pose = (x, y, end_heading)
         mouse.trail.append(mouse.pose)
-        self.sensed[(source, index)] = self.sensed_walls()
         mouse.speed = model.exit_speed(command, entry, exit_)
         mouse.previous = command
         mouse.driving_s += t
-        return t
+        return self._outcome(t)
+
+    def _outcome(self, seconds: float, *, crashed: bool = False) -> MotionOutcome:
+        """The telemetry fields of the command just run: pose, sensed walls, crash."""
+        x, y, heading = self.mouse.pose
+        fits = all(0 <= v < POSE_UNKNOWN for v in (x, y))
+        present, sensed = self.sensed_walls()
+        return MotionOutcome(seconds, x if fits else POSE_UNKNOWN, y if fits else POSE_UNKNOWN,
+                             heading % 8 if fits else POSE_UNKNOWN, walls_byte(present, sensed), crashed)
 
     def _crash(self, source: str, index: int, command: Command, pose: tuple[int, int, int],
-               wall: tuple[int, int]) -> None:
-        # nothing after this command runs: McuLink's loop finds no next command
-        if source == "stream":
-            self.mcu.buffer.clear()
-        else:
-            self.mcu._program_commands = self.mcu._program_commands[:index + 1]
+               wall: tuple[int, int], seconds: float) -> MotionOutcome:
+        """The mouse is against a wall: McuLink sends error(crash) and ends the session."""
         self.mouse.crashed = True
         self.mouse.speed = 0.0
-        report = CrashReport(source, index, command, pose, wall, self.now)
-        self.crashes.append(report)
-        self._crash_pending = report
-
-    def _after_crash(self, out: bytes, now: float) -> bytes:
-        """Stop like a stop: ``error(crash)`` in the current session, placed before the crashed
-        command's telemetry (so a host logs that row as the crash), then the session ends."""
-        report, self._crash_pending = self._crash_pending, None
-        if report is None:
-            return out
-        mcu = self.mcu
-        ref = M.Stream.ID if report.source == "stream" else M.Run.ID
-        error = encode_frame(M.to_frame(M.Error(CRASH_CODE, ref, report.index & 0xFFFFFFFF), session=mcu.session))
-        mcu._end_session()
-        frames = [item for item in FrameDecoder().feed(out) if not isinstance(item, Exception)]
-        pieces: list[bytes] = []
-        placed = False
-        for frame in frames:
-            if not placed and frame.msg == M.Telemetry.ID:
-                message = M.from_frame(frame)
-                if getattr(message, "index", None) == report.index:
-                    pieces.append(error)
-                    placed = True
-            pieces.append(encode_frame(frame))
-        if not placed:
-            pieces.insert(0, error)
-        return b"".join(pieces)
+        self.crashes.append(CrashReport(source, index, command, pose, wall, self.now))
+        return self._outcome(seconds, crashed=True)
 
     # ---- the UART and the clock -----------------------------------------------------------
 
@@ -406,7 +383,6 @@ class Emulator:
         """A reset now (warm: retained counters and the stored program survive)."""
         self.advance(now)
         self.resets += 1
-        self._crash_pending = None
         self.mouse.speed = 0.0
         self.down.send(self.mcu.reset(now, cold=cold), now)
 
@@ -444,12 +420,11 @@ class Emulator:
         if now >= self._next_reset:
             self._next_reset = self._draw_reset(now)
             self.resets += 1
-            self._crash_pending = None
             self.mouse.speed = 0.0
             self.down.send(self.mcu.reset(now), now)
         for at, data in self.up.receive(now):
-            self.down.send(self._after_crash(self.mcu.feed(data, at), at), at)
-        self.down.send(self._after_crash(self.mcu.poll(now), now), now)
+            self.down.send(self.mcu.feed(data, at), at)
+        self.down.send(self.mcu.poll(now), now)
 
     def next_event(self) -> float:
         """When something next happens on the board or the wire (for virtual time)."""
@@ -478,13 +453,19 @@ class Emulator:
         x, y, _ = self.mouse.pose
         return x % 2 == 1 and y % 2 == 1 and self.cell() in self.maze.goals
 
-    def sensed_walls(self) -> str:
-        """Walls around the mouse's cell, as ``NESW`` letters (what its sensors would see)."""
-        x, y, _ = self.mouse.pose
-        if x % 2 == 0 or y % 2 == 0:
-            return ""
+    def sensed_walls(self) -> tuple[str, str]:
+        """(walls seen, directions sensed), ``NESW`` letters: what the mouse's sensors see
+        (``EmulatorConfig.sensors``, relative to its heading). Sensors read only at a cell
+        centre on an orthogonal heading; elsewhere nothing is sensed."""
+        x, y, heading = self.mouse.pose
+        if x % 2 == 0 or y % 2 == 0 or heading % 2:
+            return "", ""
         cell = self.cell()
-        return "".join(h.letter for h in Heading if not self.maze.known().is_open(cell, h))
+        looks = {Heading((heading + SENSOR_SIDES[side]) % 8 // 2) for side in self.config.sensors}
+        sensed = [h for h in Heading if h in looks]
+        known = self.maze.known()
+        return ("".join(h.letter for h in sensed if not known.is_open(cell, h)),
+                "".join(h.letter for h in sensed))
 
 
 def heading_name(eighths: int) -> str:

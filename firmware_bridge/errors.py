@@ -50,3 +50,11 @@ class RunFailedError(BridgeError, RuntimeError):
 
 class TruthError(BridgeError, ValueError):
     """An emulator truth file that cannot be read."""
+
+
+class BadResumeFile(BridgeError, ValueError):
+    """A stream resume file that is missing, unreadable, or for another program."""
+
+    def __init__(self, message: str, *, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path or None

@@ -20,6 +20,7 @@ from planner.fastest import command_steps, lattice_open, start_pose
 from planner.maze import Maze
 from planner.telemetry import TelemetryRow, TelemetryWriter, telemetry_path
 from planner.timing import MotionContext, TimingModel, try_duration
+from protocol.config import POSE_UNKNOWN, TELEMETRY_CRASHED, walls_letters
 from protocol.errors import OpcodeError
 from protocol.opcodes import LENGTH, decode_command
 
@@ -126,12 +127,18 @@ class TelemetryRecorder:
             self._writer = TelemetryWriter(self.path)
         return self._writer
 
-    def record(self, telemetry: Any, *, crashed: bool = False, walls: str = "") -> TelemetryRow:
+    def record(self, telemetry: Any) -> TelemetryRow:
+        """One telemetry message as a row. The pose, sensed walls and crash flag are the
+        board's own (SPEC.md section 5, telemetry); a board that reports no pose gets the pose
+        traced from the program and the maze, when the recorder knows both."""
         source = "stream" if telemetry.source == 0 else "program"
         index = telemetry.index + (self._offset if source == self._source else 0)
         expected = self._expected[index] if 0 <= index < len(self._expected) else None
         command = expected.command.text if expected else _opcode_text(telemetry.opcode)
-        pose = expected.pose if expected else None
+        reported = (telemetry.x, telemetry.y, telemetry.heading)
+        pose = reported if POSE_UNKNOWN not in reported else (expected.pose if expected else None)
+        walls, _ = walls_letters(telemetry.walls)
+        crashed = bool(telemetry.flags & TELEMETRY_CRASHED)
         row = TelemetryRow(
             run_id=self.run_id, robot=self.robot,
             source=source,

@@ -15,33 +15,83 @@ A port that disappears mid-session (a USB board unplugged) is reopened for up to
 ``reconnect_timeout`` seconds; the HostLink then resumes from the board's executed index, so
 nothing is lost or run twice. If it does not come back, :class:`PortLost` says how many
 commands were confirmed executed.
+
+Across processes: a stream keeps a small resume file (:class:`ResumeState`, JSON, next to the
+telemetry logs: ``timing_data/<robot>/stream-resume.json``) naming the board session and the
+confirmed index; ``Session.stream(program, resume=state)`` in a new process continues that
+stream exactly once (``HostLink.resume``: the board's executed count decides where).
+
+The HostLink is paced at the link's line rate (``LinkConfig.tx_rate = baud / 10``), so a stop
+never waits behind more than a few ms of queued frames, and frames are not written faster than
+the UART carries them.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 from typing import Any, Callable
 
 from export.program import Program
-from firmware_bridge.emulator import CRASH_CODE
-from firmware_bridge.errors import (BridgeError, Crashed, NoAnswer, PortLost, ProgramTooLarge,
-                                    RunFailedError)
+from firmware_bridge.errors import (BadResumeFile, BridgeError, Crashed, NoAnswer, PortLost,
+                                    ProgramTooLarge, RunFailedError)
 from firmware_bridge.links.base import Link
 from firmware_bridge.recorder import TelemetryRecorder
 from protocol import messages as M
 from protocol.config import LinkConfig
 from protocol.errors import MessageError, ProtocolTimeoutError
+from protocol.config import POSE_UNKNOWN, TELEMETRY_CRASHED
+from protocol.events import Crashed as CrashEvent
 from protocol.events import (Connected, Executed, LinkLost, LinkRestored, McuError, McuReset,
                              ProgramStored, RunFailed, RunFinished, RunLost, RunStarted, SessionLost,
-                             Stopped, TelemetryReceived, UploadRestarted)
+                             Stopped, TelemetryReceived, UploadFailed, UploadRestarted)
 from protocol.frames import FrameDecoder, crc32
 from protocol.host import HostLink, HostState
 
-UPLOAD_MESSAGES = (M.UploadBegin.ID, M.UploadChunk.ID, M.UploadCommit.ID)
-UPLOAD_ERRORS = ("upload_too_large", "upload_crc_mismatch", "upload_bad_offset", "upload_incomplete",
-                 "upload_not_begun", "busy")
+RESUME_FILE = "stream-resume.json"
+HEADINGS = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
+
+
+@dataclass(frozen=True)
+class ResumeState:
+    """What a new process needs to continue a stream exactly once (the resume file).
+
+    ``session``: the board session the stream last had; ``executed``: the stream index the
+    host had confirmed executed (a lower bound: the board's own count decides); ``offset``:
+    program command = stream index + offset; ``program_crc`` names the program; ``run_id``
+    the telemetry log the rows go on being appended to."""
+
+    session: int
+    executed: int
+    offset: int
+    program_crc: int
+    program_length: int
+    run_id: str = ""
+    port: str = ""
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> "ResumeState":
+        try:
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+            return cls(**{k: data[k] for k in ("session", "executed", "offset", "program_crc", "program_length")},
+                       run_id=str(data.get("run_id", "")), port=str(data.get("port", "")))
+        except FileNotFoundError:
+            raise BadResumeFile(f"{path}: no stream to resume (no resume file)", path=str(path)) from None
+        except OSError as error:
+            raise BadResumeFile(f"{path}: cannot read: {error.strerror}", path=str(path)) from None
+        except (ValueError, KeyError, TypeError) as error:
+            raise BadResumeFile(f"{path}: not a stream resume file ({error})", path=str(path)) from None
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Written whole to a temporary file, then renamed: a crash leaves the old or the new."""
+        target = Path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        temporary = target.with_name(target.name + ".tmp")
+        temporary.write_text(json.dumps(asdict(self)) + "\n", encoding="utf-8")
+        os.replace(temporary, target)
 
 
 @dataclass
@@ -87,7 +137,8 @@ class _Watch:
     run_request: int | None = None
     run_done: str | None = None          # finished / failed: why / lost: why
     stopped: Stopped | None = None
-    crash: McuError | None = None
+    crash: CrashEvent | None = None
+    crash_row: Any = None                # the crashed command's telemetry, when it arrived
     errors: list[McuError] = field(default_factory=list)
 
 
@@ -97,11 +148,19 @@ class Session:
     def __init__(self, link: Link, *, config: LinkConfig | None = None,
                  recorder: TelemetryRecorder | None = None, reconnect_timeout: float = 5.0,
                  connect_timeout: float = 5.0, on_progress: Callable[[int, int], None] | None = None,
-                 on_telemetry: Callable[[Any], None] | None = None) -> None:
+                 on_telemetry: Callable[[Any], None] | None = None,
+                 resume_path: str | os.PathLike[str] | None = None) -> None:
         self.link = link
-        self.config = config or LinkConfig()
+        config = config or LinkConfig()
+        if config.tx_rate is None and link.baud:
+            # pace writes at the line rate: a stop then waits behind at most tx_lead of bytes
+            config = replace(config, tx_rate=link.baud / 10.0)
+        self.config = config
         first = int.from_bytes(os.urandom(1), "little") % 255 + 1   # a new session id per process
         self.host = HostLink(self.config, first_session=first)
+        self.resume_path = Path(resume_path) if resume_path is not None else None
+        self._resume: ResumeState | None = None        # what the resume file says now
+        self._resume_saved_at = -1e18
         self.recorder = recorder
         self.reconnect_timeout = reconnect_timeout
         self.connect_timeout = connect_timeout
@@ -136,15 +195,16 @@ class Session:
 
     def _once(self) -> None:
         """One turn: poll the host machine, read what arrived (up to a tick), feed it."""
+        # events first: a new session is in the resume file before frames of it leave
         out, events = self.host.poll(self.link.time())
-        self._send(out)
         self._handle(events)
+        self._send(out)
         data = self.link.read(self._tick)
         if data:
             self._sniff(data)
             out, events = self.host.feed(data, self.link.time())
-            self._send(out)
             self._handle(events)
+            self._send(out)
         self._update_stats()
 
     def step(self) -> None:
@@ -221,16 +281,10 @@ class Session:
                 self.stats.resets_seen += 1
             elif isinstance(event, McuError):
                 self.watch.errors.append(event)
-                if event.code == CRASH_CODE:
-                    self.watch.crash = event
-                    self.host.stop()          # make sure nothing else runs; keep the link
-                elif event.ref_msg == M.Run.ID:
-                    # HostLink reports RunFailed only after the run's ack, which the MCU sends
-                    # after its error: the refusal itself is the answer
-                    if self.watch.run_request is not None and self.watch.run_done is None:
-                        self.watch.run_done = f"failed: {event.name}"
-                elif event.name in UPLOAD_ERRORS and event.ref_msg in UPLOAD_MESSAGES:
-                    self.watch.upload_error = event.name
+            elif isinstance(event, CrashEvent):
+                self.watch.crash = event      # the board stopped and ended the stream itself
+            elif isinstance(event, UploadFailed):
+                self.watch.upload_error = event.error
             elif isinstance(event, ProgramStored):
                 self.watch.stored = event
             elif isinstance(event, RunStarted):
@@ -248,8 +302,12 @@ class Session:
                 self.watch.stopped = event
             elif isinstance(event, LinkLost):
                 self.stats.link_lost += 1
-            elif isinstance(event, (Connected, LinkRestored, SessionLost, UploadRestarted)):
+            elif isinstance(event, Connected):
+                self._save_resume(force=True)
+            elif isinstance(event, (LinkRestored, SessionLost, UploadRestarted)):
                 pass
+            if isinstance(event, Executed):
+                self._save_resume()
 
     def _telemetry(self, telemetry: Any) -> None:
         key = (telemetry.source, telemetry.index, telemetry.start_tick)
@@ -258,13 +316,10 @@ class Session:
             return
         self._seen.add(key)
         self.stats.measured_s += telemetry.duration_ticks / 1000.0
-        crash = self.watch.crash
-        crashed = crash is not None and crash.detail == telemetry.index
+        if telemetry.flags & TELEMETRY_CRASHED:
+            self.watch.crash_row = telemetry
         if self.recorder is not None:
-            emulator = getattr(self.link, "emulator", None)   # in-process: its sensors' walls
-            walls = emulator.sensed.get(("stream" if telemetry.source == 0 else "program", telemetry.index), "") \
-                if emulator is not None else ""
-            self.recorder.record(telemetry, crashed=crashed, walls=walls)
+            self.recorder.record(telemetry)
             self.stats.telemetry_rows = self.recorder.rows
         if self.on_telemetry is not None:
             self.on_telemetry(telemetry)
@@ -274,6 +329,9 @@ class Session:
     def connect(self) -> Any:
         """Handshake; returns the board's identify (raises NoAnswer, VersionMismatchError)."""
         self.host.connect()
+        return self._connect_wait()
+
+    def _connect_wait(self) -> Any:
         deadline = self.link.time() + self.connect_timeout
         while self.host.state is not HostState.CONNECTED:
             if self.link.time() > deadline:
@@ -281,15 +339,37 @@ class Session:
             self.step()
         return self.host.identify
 
-    def stream(self, program: Program, *, first: int = 0) -> SessionStats:
+    def stream(self, program: Program, *, first: int = 0, resume: ResumeState | None = None) -> SessionStats:
         """Stream ``program`` from command ``first``; returns when every command ran.
-        Raises Crashed when the mouse hits a wall; Ctrl-C stops the mouse, then re-raises."""
+
+        ``resume``: continue the stream an earlier process left (its resume file) instead:
+        the board says how far it got, and the stream goes on from exactly there (``first``
+        is then ignored). Raises Crashed when the mouse hits a wall; Ctrl-C stops the mouse,
+        then re-raises. With a ``resume_path`` the resume file follows the stream, and is
+        removed once every command ran."""
+        if resume is not None:
+            if (resume.program_crc, resume.program_length) != (program.crc32, len(program)):
+                raise BadResumeFile(f"the stream to resume was another program (CRC 0x{resume.program_crc:08x}, "
+                                    f"{resume.program_length} commands), not this one", path=str(self.resume_path or ""))
+            if self.host.state is not HostState.IDLE or self.host.identify is not None:
+                raise BadResumeFile("resume needs a fresh session", path=str(self.resume_path or ""))
+            self.host.resume(resume.session, resume.executed)
+            self._connect_wait()
+            base = self.host.executed
+            first = base + resume.offset
+            if not 0 <= first <= len(program):
+                raise BadResumeFile(f"the board is at stream index {base}, outside this program", path=str(self.resume_path or ""))
+        else:
+            if self.host.state is not HostState.CONNECTED:
+                self.connect()
+            base = self.host.queued_index
         motions = program.motions[first:]
-        if self.host.state is not HostState.CONNECTED:
-            self.connect()
-        base = self.host.queued_index
+        offset = first - base
         if self.recorder is not None:
-            self.recorder.begin("stream", program, offset=first - base)
+            self.recorder.begin("stream", program, offset=offset)
+        self._resume = ResumeState(self.host.session, self.host.executed, offset, program.crc32, len(program),
+                                   self.recorder.run_id if self.recorder is not None else "", self.link.channel)
+        self._save_resume(force=True)
         self._progress_total = base + len(motions)
         indices = self.host.stream(motions)
         self.stats.commands_sent += len(indices)
@@ -299,10 +379,41 @@ class Session:
         except KeyboardInterrupt:
             self.stop()
             raise
+        finally:
+            self._save_resume(force=True)
         if self.watch.crash is not None:
-            self._finish_stop()
-            raise self._crashed(program, first - base)
+            self._await_crash_row()
+            raise self._crashed(program, offset)
+        self._resume = None
+        if self.resume_path is not None:   # every command ran: nothing is left to resume
+            self.resume_path.unlink(missing_ok=True)
         return self.stats
+
+    def _save_resume(self, *, force: bool = False) -> None:
+        """Keep the resume file current: the session exactly (on every Connected), the
+        confirmed index at most every 0.2 s (it is only a lower bound)."""
+        if self.resume_path is None or self._resume is None or not self.host.session:
+            return
+        now = self.link.time()
+        if not force and now - self._resume_saved_at < 0.2:
+            return
+        self._resume = replace(self._resume, session=self.host.session, executed=self.host.executed)
+        try:
+            self._resume.save(self.resume_path)
+        except OSError as error:
+            raise BadResumeFile(f"{self.resume_path}: cannot write the resume file: {error.strerror}",
+                                path=str(self.resume_path)) from None
+        self._resume_saved_at = now
+
+    def _await_crash_row(self, grace: float = 0.5) -> None:
+        """The crashed command's telemetry follows the board's error (control frames go first):
+        give it ``grace`` seconds, for the pose in the message."""
+        deadline = self.link.time() + grace
+        while self.watch.crash_row is None and self.link.time() < deadline:
+            try:
+                self.step()
+            except (PortLost, NoAnswer):
+                return
 
     def _await_telemetry(self, source: int, indices: range, grace: float = 1.0) -> None:
         """Executed is reported as a command starts, and acks overtake telemetry in the MCU's
@@ -364,7 +475,7 @@ class Session:
             self.stop()
             raise
         if self.watch.crash is not None:
-            self._finish_stop()
+            self._await_crash_row()
             raise self._crashed(program, 0)
         if self.watch.run_done != "finished":
             raise RunFailedError(f"run on {self.link.channel} {self.watch.run_done}")
@@ -400,14 +511,22 @@ class Session:
                 return
 
     def _crashed(self, program: Program | None, offset: int) -> Crashed:
+        """One line: where the board says the mouse stopped (its crash telemetry), which command."""
         event = self.watch.crash
         assert event is not None
-        index = event.detail + offset
+        index = event.index + offset
         text = ""
         if program is not None and 0 <= index < len(program):
             text = f" ({program.commands[index].text})"
-        where = self.recorder.where(index) if self.recorder is not None else ""
-        return Crashed(f"the mouse crashed into a wall at command {index}{text}{where}; it stopped there")
+        row = self.watch.crash_row
+        if row is not None and POSE_UNKNOWN not in (row.x, row.y, row.heading):
+            where = (f"({(row.x - 1) // 2}, {(row.y - 1) // 2})" if row.x % 2 and row.y % 2
+                     else f"half-cell point ({row.x}, {row.y})")
+            place = f" at {where} heading {HEADINGS[row.heading % 8]},"
+        else:   # the crash record was lost (best effort), or the board tracks no pose
+            traced = self.recorder.where(index) if self.recorder is not None else ""
+            place = f"{traced.lstrip(',')}," if traced else ""
+        return Crashed(f"the mouse crashed into a wall{place} command {index}{text}; it stopped there")
 
     def close(self) -> None:
         self.link.close()

@@ -31,17 +31,22 @@ position_error_mm   int     measured position error at the end (0: not measured)
 x                   int     pose after the command: lattice x (cell centre = 2*cell+1)
 y                   int     pose after the command: lattice y
 heading             int     pose after the command: heading in 45 degree steps, 0 = north
-walls               str     walls sensed at the end pose, ``NESW`` letters present = wall
-                            (empty: not reported; protocol v1 telemetry has no wall field,
-                            so only the in-process emulator ``emu://`` fills it today)
+walls               str     walls the board's sensors saw at the end pose, ``NESW`` letters
+                            present = wall (absolute directions; only directions it sensed:
+                            a real mouse senses front, left and right at a cell centre).
+                            Empty: none seen, or not reported. From the telemetry message's
+                            ``walls`` byte (protocol SPEC.md section 5), over any link
 crashed             int     1 when the command ended against a wall (the run stops there)
 timing              str     the timing model the prediction used (preset name or file)
 profile             str     the command profile of the program
 received_at         float   host wall clock (Unix seconds) when the row arrived
 ==================  ======  ================================================================
 
-Pose columns are the planner's lattice (see ``planner/fastest.py``), traced by the host from the
-program and the maze when it knows the maze, else empty.
+Pose columns are the planner's lattice (see ``planner/fastest.py``): the pose the board reported
+in its telemetry (protocol ``x``, ``y``, ``heading``, the same lattice), or, from a board that
+reports none, traced by the host from the program and the maze when it knows the maze, else
+empty. ``crashed`` is the telemetry's CRASHED flag. (Files written before the board reported
+pose and walls have the same columns, so this is still schema 1.)
 """
 
 from __future__ import annotations

@@ -15,6 +15,8 @@ Query options (all optional but ``maze``):
 ``latency``        seconds each wire adds (default 0.0005)
 ``stream_capacity``, ``rx_capacity``, ``program_capacity``, ``rx_rate``: the board's sizes
 ``telemetry``      1/0 (default 1)
+``sensors``        the wall sensors, relative to the heading: ``front,left,right`` (default),
+                   any of front, left, right, back, comma-separated (reported in telemetry)
 ``version``        the protocol version the board claims (to test a mismatch)
 ``unplug``         ``T:S``: the board's cable is out from T to T+S seconds of link time
 =================  ====================================================================
@@ -33,7 +35,7 @@ from firmware_bridge.links.base import Link
 
 _INT = ("seed", "baud", "stream_capacity", "rx_capacity", "program_capacity", "telemetry")
 _FLOAT = ("faults", "speed", "resets", "latency", "rx_rate")
-_STR = ("maze", "truth", "unplug", "version")
+_STR = ("maze", "truth", "unplug", "version", "sensors")
 KNOWN = _INT + _FLOAT + _STR
 
 
@@ -71,6 +73,13 @@ def parse_emu_url(channel: str) -> dict[str, Any]:
         except ValueError:
             raise BadLinkURL(f"{channel}: unplug must be T:S (seconds)") from None
         options["unplug"] = (start, length)
+    if "sensors" in options:
+        from firmware_bridge.emulator import SENSOR_SIDES
+        sides = tuple(side for side in options["sensors"].split(",") if side)
+        unknown = [side for side in sides if side not in SENSOR_SIDES]
+        if unknown:
+            raise BadLinkURL(f"{channel}: unknown sensor {unknown[0]!r} (known: {', '.join(SENSOR_SIDES)})")
+        options["sensors"] = sides
     if "version" in options:
         try:
             options["version"] = int(options["version"], 0)
@@ -89,7 +98,7 @@ def emulator_from_options(options: dict[str, Any], *, host_baud: int | None = No
     baud = options.get("baud", host_baud or config.baud)
     changes: dict[str, Any] = {"baud": baud, "host_baud": host_baud}
     for key in ("seed", "faults", "resets", "latency", "stream_capacity", "rx_capacity",
-                "program_capacity", "rx_rate", "version"):
+                "program_capacity", "rx_rate", "version", "sensors"):
         if key in options:
             changes[key] = options[key]
     if "telemetry" in options:

@@ -127,7 +127,7 @@ def test_a_program_that_crashes_into_a_wall(capsys, tmp_path):
     path = tmp_path / "crash.prog"
     save_program_file(path, ProgramFile(compile_program(parse_program("F3 L F2")), str(MAZE), maze_digest(maze)))
     run_cli(capsys, ["stream", str(path), "--port", EMU, "--no-log"], 1,
-            r"crashed into a wall at command 1 \(L\)|crashed into a wall at command 2 \(F2\)")
+            r"crashed into a wall at \(0, 3\) heading W, command 2 \(F2\); it stopped there$")
 
 
 def test_a_corrupt_program_file(capsys, program_file):

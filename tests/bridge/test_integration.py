@@ -46,11 +46,17 @@ def test_stream_drives_to_the_goal_once_with_telemetry_logged(board_factory, maz
     assert [r.index for r in rows] == list(range(len(program)))
     assert [r.command for r in rows] == [c.text for c in program.commands]
     assert all(r.measured_s > 0 and r.predicted_s is not None and r.x is not None for r in rows)
-    if board.link.backend == "emu":                     # in-process: the sensors' walls too
+    if board.emulator is not None:                      # over any link: the sensors' walls
         from planner.maze import Heading
         for r in rows:
             cell = ((r.x - 1) // 2, (r.y - 1) // 2)
-            assert r.walls == "".join(h.letter for h in Heading if not maze.is_open(cell, h))
+            if r.x % 2 == 0 or r.y % 2 == 0 or r.heading % 2:
+                assert r.walls == ""                    # between cells nothing is sensed
+                continue
+            ahead = Heading(r.heading // 2)
+            looked = {ahead, ahead.left, ahead.right}   # front, left and right sensors
+            assert r.walls == "".join(h.letter for h in Heading if h in looked and not maze.is_open(cell, h))
+        assert any(r.walls for r in rows)
     final = rows[-1]
     assert ((final.x - 1) // 2, (final.y - 1) // 2) in maze.goals
 
@@ -110,10 +116,12 @@ def test_driving_into_a_wall_is_a_crash_with_its_telemetry(board_factory, maze_p
     program = Program.from_text("F1 L F3 R F2")        # the first turn faces the west boundary
     recorder = TelemetryRecorder(tmp_path, "bot", maze=maze)
     session = Session(board.link, recorder=recorder)
-    with pytest.raises(Crashed, match="crashed into a wall at command 2 \\(F3\\)"):
+    with pytest.raises(Crashed, match="crashed into a wall at \\(0, 1\\) heading W, command 2 \\(F3\\)"):
         session.stream(program)
     rows = read_telemetry(recorder.path)
     assert rows[-1].index == 2 and rows[-1].crashed == 1
+    assert (rows[-1].x, rows[-1].y, rows[-1].heading) == (1, 3, 6)    # the board's pose: (0, 1) facing W
+    assert "W" in rows[-1].walls                                    # and the wall it met
     if board.emulator is not None:
         assert [r.index for r in board.emulator.crashes] == [2]
         assert len(stream_log(board.emulator)) == 3     # nothing after the crash ran
