@@ -160,6 +160,8 @@ class Session:
         self.host = HostLink(self.config, first_session=first)
         self.resume_path = Path(resume_path) if resume_path is not None else None
         self._resume: ResumeState | None = None        # what the resume file says now
+        self.stream_offset = 0                          # program command = stream index + this
+        self.stream_first = 0                           # the program command the stream began at
         self._resume_saved_at = -1e18
         self.recorder = recorder
         self.reconnect_timeout = reconnect_timeout
@@ -239,10 +241,13 @@ class Session:
             self.stats.reconnects += 1
             return
         total = self._progress_total
+        self._save_resume(force=True)
+        again = ("run the same stream command with --resume once the board is back (it goes on "
+                 "where the board is, nothing twice)") if self.resume_path is not None and self._resume \
+            else f"stream again with --from {self.host.executed + self.stream_offset} once the board is back at that point"
         raise PortLost(f"{lost}; not back after {self.reconnect_timeout:g} s: {self.host.executed} of "
                        f"{total} commands confirmed executed (the board stops by itself within "
-                       f"{self.config.host_timeout:g} s); stream again with --from {self.host.executed} "
-                       "once the board is back at that point") from None
+                       f"{self.config.host_timeout:g} s); {again}") from None
 
     def _pause(self, seconds: float) -> None:
         wait = getattr(self.link, "wait", None)
@@ -364,7 +369,8 @@ class Session:
                 self.connect()
             base = self.host.queued_index
         motions = program.motions[first:]
-        offset = first - base
+        offset = self.stream_offset = first - base
+        self.stream_first = first
         if self.recorder is not None:
             self.recorder.begin("stream", program, offset=offset)
         self._resume = ResumeState(self.host.session, self.host.executed, offset, program.crc32, len(program),

@@ -115,12 +115,17 @@ def open_board(args: argparse.Namespace) -> Any:
     return open_link(args.port, baud=args.baud)
 
 
+def robot_name(args: argparse.Namespace) -> str:
+    """``--robot``, else ``emulator`` for an emu:// port, else ``mouse``."""
+    return str(args.robot or ("emulator" if args.port.startswith("emu://") else "mouse"))
+
+
 def make_recorder(args: argparse.Namespace, loaded: Loaded | None) -> Any:
     if args.no_log:
         return None
     from firmware_bridge.recorder import TelemetryRecorder
 
-    robot = args.robot or ("emulator" if args.port.startswith("emu://") else "mouse")
+    robot = robot_name(args)
     return TelemetryRecorder(args.telemetry_dir, robot, run_id=args.run_id,
                              timing=loaded.timing if loaded else None,
                              timing_name=(loaded.file.timing or "") if loaded else "",

@@ -7,9 +7,9 @@ import os
 import pytest
 
 from export.program import Program, compile_program
-from firmware_bridge.errors import Crashed, ProgramTooLarge
+from firmware_bridge.errors import BadResumeFile, Crashed, ProgramTooLarge, RunFailedError
 from firmware_bridge.recorder import TelemetryRecorder
-from firmware_bridge.session import Session
+from firmware_bridge.session import ResumeState, Session
 from planner.formats import load_maze
 from planner.plan import plan
 from planner.telemetry import read_telemetry
@@ -132,3 +132,45 @@ def test_a_program_larger_than_the_store_is_refused_before_upload(board_factory)
     session = Session(board.link)
     with pytest.raises(ProgramTooLarge, match="20 bytes; .* stores at most 16"):
         session.flash(Program.from_text(" ".join(["L"] * 20)))
+
+
+def test_a_refused_run_is_one_clear_failure(board_factory):
+    board = board_factory()
+    session = Session(board.link)
+    with pytest.raises(RunFailedError, match="failed: no_program"):
+        session.run_stored(program_crc=0x12345678, timeout=5.0)
+
+
+def test_a_new_host_process_resumes_a_stream_exactly_once(board_factory, maze_path, tmp_path):
+    board = board_factory()
+    program = Program.from_text(" ".join(["L", "R", "U"] * 60))
+    state_file = tmp_path / "bot" / "stream-resume.json"
+
+    class HostDied(Exception):
+        pass
+
+    def die_at_40(done, total):
+        if done >= 40:
+            raise HostDied
+
+    first = Session(board.link, resume_path=state_file, on_progress=die_at_40)
+    with pytest.raises(HostDied):     # the host process dies mid-stream (no stop, no close) ...
+        first.stream(program)
+    # ... with commands buffered on the board that it never saw run
+    saved = ResumeState.load(state_file)
+    assert saved.session == first.host.session and 0 < saved.executed <= first.host.executed
+    if board.emulator is not None:
+        assert len(board.emulator.mcu.buffer) > 0
+    second = Session(board.link, resume_path=state_file)    # a fresh HostLink, another session id
+    second.stream(program, resume=saved)
+    assert second.host.session != saved.session
+    if board.emulator is not None:    # zero lost, zero duplicated, in order
+        assert stream_log(board.emulator) == list(enumerate(program.opcode_chunks()))
+    assert not state_file.exists()    # finished: nothing is left to resume
+
+
+def test_resume_refuses_another_program(board_factory, tmp_path):
+    board = board_factory()
+    saved = ResumeState(5, 0, 0, 0xDEADBEEF, 3)
+    with pytest.raises(BadResumeFile, match="another program"):
+        Session(board.link).stream(Program.from_text("L R"), resume=saved)
