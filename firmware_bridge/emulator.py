@@ -226,6 +226,7 @@ class EmulatorConfig:
     rx_capacity: int = 512
     program_capacity: int = 4096
     rx_rate: float | None = None         # RX ring drain, bytes/s (None: 2x the line rate)
+    tx_capacity: int = 512               # bytes of the MCU's transmit queue (SPEC.md section 5)
     telemetry: bool = True
     # the directions the mouse's wall sensors look, relative to its heading (at a cell centre)
     sensors: tuple[str, ...] = ("front", "left", "right")
@@ -269,7 +270,13 @@ class Emulator:
         mcu = McuConfig(stream_capacity=config.stream_capacity, rx_capacity=config.rx_capacity,
                         program_capacity=config.program_capacity, telemetry=config.telemetry,
                         duration=self._duration,
-                        rx_rate=config.rx_rate if config.rx_rate is not None else 2.0 * line_rate)
+                        rx_rate=config.rx_rate if config.rx_rate is not None else 2.0 * line_rate,
+                        # the bounded priority transmit queue of SPEC.md section 5: acks and
+                        # status go before telemetry, telemetry is dropped (counted) when full;
+                        # unbounded, a telemetry backlog delays acks into spurious timeouts;
+                        # 8 ms handed to the UART ahead, so a real-time server ticking every
+                        # 2 ms (and late when the machine is busy) keeps the line busy
+                        tx_rate=line_rate, tx_capacity=config.tx_capacity, tx_lead=0.008)
         self.mcu = McuLink(config.link, mcu, version=config.version)
         garble = config.host_baud is not None and config.host_baud != config.baud
         self.up = Wire(config.baud, latency=config.latency, error_rate=config.faults,
@@ -396,7 +403,8 @@ class Emulator:
         self._step(now)
 
     def _next_internal(self, now: float) -> float | None:
-        candidates = [t for t in (self.up.next_arrival(), self._busy_event(), self._rx_event(), self._next_reset)
+        candidates = [t for t in (self.up.next_arrival(), self._busy_event(), self._rx_event(), self._next_reset,
+                                  self.mcu.tx_ready_at)
                       if t is not None and self.now <= t < now]
         return min(candidates) if candidates else None
 
@@ -431,7 +439,8 @@ class Emulator:
         mcu = self.mcu
         candidates = [self.now + self.config.link.status_interval if mcu.last_status < -1e17
                       else mcu.last_status + self.config.link.status_interval + 1e-7, self._next_reset]
-        for t in (self.up.next_arrival(), self.down.next_arrival(), self._busy_event(), self._rx_event()):
+        for t in (self.up.next_arrival(), self.down.next_arrival(), self._busy_event(), self._rx_event(),
+                  self.mcu.tx_ready_at):
             if t is not None:
                 candidates.append(t)
         if mcu.state == McuState.STREAMING:  # the host-silence timer

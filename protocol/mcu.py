@@ -178,6 +178,14 @@ class McuLink:
         """Bytes waiting in the transmit queue."""
         return self._tx_bytes()
 
+    @property
+    def tx_ready_at(self) -> float | None:
+        """When the UART next takes a queued frame (None: nothing queued, or unpaced): a
+        caller that runs the MCU on events polls it then."""
+        if self.mcu.tx_rate is None or not (self._tx_control or self._tx_telemetry):
+            return None
+        return self._tx_free_at - self.mcu.tx_lead + 1e-9
+
     def _status(self, now: float) -> None:
         self.last_status = now
         self.reported_executed = self.executed
