@@ -162,6 +162,7 @@ class Session:
         self._resume: ResumeState | None = None        # what the resume file says now
         self.stream_offset = 0                          # program command = stream index + this
         self.stream_first = 0                           # the program command the stream began at
+        self._dropped_before = 0                        # status.telemetry_dropped as a stream began
         self._resume_saved_at = -1e18
         self.recorder = recorder
         self.reconnect_timeout = reconnect_timeout
@@ -377,6 +378,7 @@ class Session:
                                    self.recorder.run_id if self.recorder is not None else "", self.link.channel)
         self._save_resume(force=True)
         self._progress_total = base + len(motions)
+        self._dropped_before = self._telemetry_dropped()
         indices = self.host.stream(motions)
         self.stats.commands_sent += len(indices)
         try:
@@ -430,9 +432,14 @@ class Session:
         deadline = self.link.time() + grace
         while self.link.time() < deadline and self.watch.crash is None:
             have = {i for s, i, _ in self._seen if s == source}
-            if all(i in have for i in indices):
-                return
+            missing = sum(1 for i in indices if i not in have)
+            if missing <= self._telemetry_dropped() - self._dropped_before:
+                return     # the board says it dropped that many (its transmit queue was full)
             self.step()
+
+    def _telemetry_dropped(self) -> int:
+        """status.telemetry_dropped of the latest status heard (0 before any)."""
+        return int(self.status.telemetry_dropped) if self.status is not None else 0
 
     def flash(self, program: Program, *, timeout: float = 60.0) -> SessionStats:
         """Upload, verify and commit ``program`` (the old one stays valid until the commit)."""
