@@ -7,9 +7,9 @@ import os
 import pytest
 
 from export.program import Program, compile_program
-from firmware_bridge.errors import Crashed, ProgramTooLarge
+from firmware_bridge.errors import BadResumeFile, Crashed, ProgramTooLarge, RunFailedError
 from firmware_bridge.recorder import TelemetryRecorder
-from firmware_bridge.session import Session
+from firmware_bridge.session import ResumeState, Session
 from planner.formats import load_maze
 from planner.plan import plan
 from planner.telemetry import read_telemetry
@@ -46,11 +46,17 @@ def test_stream_drives_to_the_goal_once_with_telemetry_logged(board_factory, maz
     assert [r.index for r in rows] == list(range(len(program)))
     assert [r.command for r in rows] == [c.text for c in program.commands]
     assert all(r.measured_s > 0 and r.predicted_s is not None and r.x is not None for r in rows)
-    if board.link.backend == "emu":                     # in-process: the sensors' walls too
+    if board.emulator is not None:                      # over any link: the sensors' walls
         from planner.maze import Heading
         for r in rows:
             cell = ((r.x - 1) // 2, (r.y - 1) // 2)
-            assert r.walls == "".join(h.letter for h in Heading if not maze.is_open(cell, h))
+            if r.x % 2 == 0 or r.y % 2 == 0 or r.heading % 2:
+                assert r.walls == ""                    # between cells nothing is sensed
+                continue
+            ahead = Heading(r.heading // 2)
+            looked = {ahead, ahead.left, ahead.right}   # front, left and right sensors
+            assert r.walls == "".join(h.letter for h in Heading if h in looked and not maze.is_open(cell, h))
+        assert any(r.walls for r in rows)
     final = rows[-1]
     assert ((final.x - 1) // 2, (final.y - 1) // 2) in maze.goals
 
@@ -110,10 +116,12 @@ def test_driving_into_a_wall_is_a_crash_with_its_telemetry(board_factory, maze_p
     program = Program.from_text("F1 L F3 R F2")        # the first turn faces the west boundary
     recorder = TelemetryRecorder(tmp_path, "bot", maze=maze)
     session = Session(board.link, recorder=recorder)
-    with pytest.raises(Crashed, match="crashed into a wall at command 2 \\(F3\\)"):
+    with pytest.raises(Crashed, match="crashed into a wall at \\(0, 1\\) heading W, command 2 \\(F3\\)"):
         session.stream(program)
     rows = read_telemetry(recorder.path)
     assert rows[-1].index == 2 and rows[-1].crashed == 1
+    assert (rows[-1].x, rows[-1].y, rows[-1].heading) == (1, 3, 6)    # the board's pose: (0, 1) facing W
+    assert "W" in rows[-1].walls                                    # and the wall it met
     if board.emulator is not None:
         assert [r.index for r in board.emulator.crashes] == [2]
         assert len(stream_log(board.emulator)) == 3     # nothing after the crash ran
@@ -124,3 +132,45 @@ def test_a_program_larger_than_the_store_is_refused_before_upload(board_factory)
     session = Session(board.link)
     with pytest.raises(ProgramTooLarge, match="20 bytes; .* stores at most 16"):
         session.flash(Program.from_text(" ".join(["L"] * 20)))
+
+
+def test_a_refused_run_is_one_clear_failure(board_factory):
+    board = board_factory()
+    session = Session(board.link)
+    with pytest.raises(RunFailedError, match="failed: no_program"):
+        session.run_stored(program_crc=0x12345678, timeout=5.0)
+
+
+def test_a_new_host_process_resumes_a_stream_exactly_once(board_factory, maze_path, tmp_path):
+    board = board_factory()
+    program = Program.from_text(" ".join(["L", "R", "U"] * 60))
+    state_file = tmp_path / "bot" / "stream-resume.json"
+
+    class HostDied(Exception):
+        pass
+
+    def die_at_40(done, total):
+        if done >= 40:
+            raise HostDied
+
+    first = Session(board.link, resume_path=state_file, on_progress=die_at_40)
+    with pytest.raises(HostDied):     # the host process dies mid-stream (no stop, no close) ...
+        first.stream(program)
+    # ... with commands buffered on the board that it never saw run
+    saved = ResumeState.load(state_file)
+    assert saved.session == first.host.session and 0 < saved.executed <= first.host.executed
+    if board.emulator is not None:
+        assert len(board.emulator.mcu.buffer) > 0
+    second = Session(board.link, resume_path=state_file)    # a fresh HostLink, another session id
+    second.stream(program, resume=saved)
+    assert second.host.session != saved.session
+    if board.emulator is not None:    # zero lost, zero duplicated, in order
+        assert stream_log(board.emulator) == list(enumerate(program.opcode_chunks()))
+    assert not state_file.exists()    # finished: nothing is left to resume
+
+
+def test_resume_refuses_another_program(board_factory, tmp_path):
+    board = board_factory()
+    saved = ResumeState(5, 0, 0, 0xDEADBEEF, 3)
+    with pytest.raises(BadResumeFile, match="another program"):
+        Session(board.link).stream(Program.from_text("L R"), resume=saved)
