@@ -6,6 +6,7 @@ venv:
 
 demo: venv
 	.venv/bin/micromouse demo
+	.venv/bin/micromouse loop
 
 # the C MCU library's tools: installed under CI=true when missing (scripts/c_tools.sh)
 c-tools:
