@@ -2,7 +2,8 @@
 
 Every readable 16x16 maze in ../shared/mazes (once per wall layout; ``--size 32`` for the
 32x32 ones), searched from the start knowing only the boundary and the start cell, with
-each strategy (floodfill, fastest). Per strategy: runs that finished (goal reached, fast run
+each strategy (floodfill, fastest; rl, the shipped learned search policy, with
+``--strategies floodfill,rl``). Per strategy: runs that finished (goal reached, fast run
 proven, back at the start), the median and worst search time (start to goal), explore time
 (until the fast run is proven), return time, cells visited; the fast run on the final known
 map against the fast run with the whole maze known (equal by the stopping rule: the ratio
@@ -73,11 +74,22 @@ def corpus_mazes(size: int, exclude: tuple[str, ...] = ("training",)) -> list[tu
     return found
 
 
+_LEARNED: dict[str, object] = {}
+
+
 def run_one(job: tuple[str, object, str, str, str, str]) -> dict[str, object]:
     name, truth, strategy_name, timing, search_profile, fast_profile = job
     model = load_timing(timing)
     config = ExploreConfig(model, search_profile=search_profile, fast_profile=fast_profile)
-    strategy = FloodFill() if strategy_name == "floodfill" else FastestSearch(model, search_profile)
+    strategy: object
+    if strategy_name == "floodfill":
+        strategy = FloodFill()
+    elif strategy_name == "fastest":
+        strategy = FastestSearch(model, search_profile)
+    else:  # rl: the shipped learned search policy (planner/explore/learned.py)
+        from planner.explore.learned import LearnedSearch
+
+        strategy = _LEARNED.setdefault("search", LearnedSearch.load("search"))
     started = time.perf_counter()
     records = []
     at_goal: float | None = None
@@ -147,7 +159,7 @@ def summarise(rows: list[dict[str, object]], strategies: list[str]) -> list[str]
 def write_summary(rows: list[dict[str, object]], strategies: list[str], args: argparse.Namespace,
                   timing: str, total: int, wall_s: float) -> list[str]:
     rows = sorted(rows, key=lambda r: (str(r["maze"]), str(r["strategy"])))
-    tsv = RESULTS / f"explore_{args.size}.tsv"
+    tsv = RESULTS / f"explore_{args.size}{args.tag}.tsv"
     tsv.write_text("\t".join(COLUMNS) + "\n" + "".join(
         "\t".join(_cell(row[c]) for c in COLUMNS) + "\n" for row in rows))
     mazes = len({r["maze"] for r in rows})
@@ -158,7 +170,7 @@ def write_summary(rows: list[dict[str, object]], strategies: list[str], args: ar
               "Times are the timing model's predictions; median / worst over the runs that "
               "finished (mazes with a route).", ""]
     table = header + summarise(rows, strategies)
-    (RESULTS / f"explore_{args.size}.md").write_text("\n".join(table) + "\n")
+    (RESULTS / f"explore_{args.size}{args.tag}.md").write_text("\n".join(table) + "\n")
     return table
 
 
@@ -171,6 +183,8 @@ def main() -> int:
     parser.add_argument("--fast-profile", default="diagonal")
     parser.add_argument("--strategies", default="floodfill,fastest")
     parser.add_argument("--limit", type=int, default=None, help="only the first N mazes")
+    parser.add_argument("--tag", default="", help="suffix of the result files (explore_16<tag>.md), so a "
+                                                  "partial or extra run leaves the full tables alone")
     parser.add_argument("--exclude", default="training",
                         help="leave out corpus folders with these names (default: training)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
@@ -187,7 +201,7 @@ def main() -> int:
     jobs = [(mazes[i][0], mazes[i][1], s, timing, args.profile, args.fast_profile)
             for i in order for s in strategies]
     RESULTS.mkdir(parents=True, exist_ok=True)
-    log = RESULTS / f"explore_{args.size}.jsonl"
+    log = RESULTS / f"explore_{args.size}{args.tag}.jsonl"
     rows: list[dict[str, object]] = []
     if args.resume or args.summarise:
         rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
