@@ -89,11 +89,17 @@ def test_diagonal_fast_runs_translate_to_mms_moves_that_end_where_the_planner_en
 
 # ----------------------------------------------------------------- the client
 
-@pytest.mark.parametrize("strategy", ["floodfill", "fastest"])
+@pytest.mark.parametrize("strategy", ["floodfill", "fastest", "rl"])
 def test_client_searches_proves_returns_and_makes_the_fast_run(strategy):
     truth = maze8()
     fake = FakeMms(truth)
-    chosen = FloodFill() if strategy == "floodfill" else FastestSearch(CLASSIC, "smooth")
+    if strategy == "rl":
+        pytest.importorskip("torch")
+        from planner.explore.learned import LearnedSearch
+
+        chosen = LearnedSearch.load("search")
+    else:
+        chosen = FloodFill() if strategy == "floodfill" else FastestSearch(CLASSIC, "smooth")
     client = connect(fake, chosen)
     assert client.run() == 0
     assert fake.cell in truth.goals                     # the fast run ended in the goal
