@@ -303,3 +303,72 @@ def test_cli_train_one_maze(tmp_path):
     assert meta["reproduce"].startswith("micromouse train ")
     ev = cli("evaluate", data["policy"], str(ROOT / "mazes" / "headline.txt"), "--json")
     assert ev.returncode in (0, 1), ev.stderr
+
+
+# --------------------------------------------------------------------------- the seed's MLP design
+
+def test_observe_states_matches_observe():
+    from planner.rl.observation import observe, observe_states
+    pool = MazePool.of(small_mazes(3, 6))
+    actions = action_table(6)
+    sim = BatchSim(pool, action_times(actions, CLASSIC), 5, seed=2)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        sim.step(np.argmax(rng.random((5, len(actions))) * sim.action_mask(), axis=1))
+    assert np.array_equal(observe(sim), observe_states(pool, sim.maze, sim.x, sim.y, sim.h, sim.prev, len(actions)))
+
+
+def test_mlp_policy_masks_reads_only_the_seeds_fields_and_round_trips(tmp_path):
+    from planner.rl import observation
+    from planner.rl.evaluate import NetworkAgent
+    from planner.rl.policy import MASKED_LOGIT, SEED_FIELDS, MlpPolicy, PolicyMeta, load_policy, save_policy
+    pool = MazePool.of(small_mazes(2, 6))
+    actions = action_table(6)
+    sim = BatchSim(pool, action_times(actions, CLASSIC), 2)
+    obs = torch.as_tensor(observation.observe(sim))
+    mask = torch.as_tensor(sim.action_mask())
+    meta = PolicyMeta(6, 6, tuple(c.text for c in actions), "classic", "pivot",
+                      {"kind": "mlp", "fields": list(SEED_FIELDS), "hidden": 16, "layers": 2},
+                      tuple(observation.layout(6, 6, len(actions))))
+    policy = MlpPolicy(6, 6, len(actions), hidden=16)
+    logits = policy(obs, mask)
+    assert (logits[~mask] == MASKED_LOGIT).all() and (logits[mask] > MASKED_LOGIT / 2).all()
+    # bfs, goal, speed and previous are not the seed's state: changing them changes nothing.
+    s = observation.field_slices(6, 6, len(actions))
+    other = obs.clone()
+    other[:, s["bfs"].start:] = 0.5
+    assert torch.equal(policy(other, mask), logits)
+    path = save_policy(policy, meta, tmp_path / "mlp")
+    loaded, meta2 = load_policy(path)
+    assert meta2.architecture["kind"] == "mlp" and isinstance(loaded, MlpPolicy)
+    assert torch.equal(loaded(obs, mask), logits)
+    assert set(torch.load(path, weights_only=True)) == set(policy.state_dict())
+    actions_taken = NetworkAgent(loaded).act(sim)
+    assert mask.numpy()[np.arange(2), actions_taken].all()
+
+
+def test_ppo_trains_the_mlp_architecture(tmp_path):
+    from planner.rl.policy import load_policy
+    from planner.rl.ppo import Args, train
+    args = Args(out=str(tmp_path / "m"), architecture="mlp", hidden=32, maze_set="braid@6x6*10",
+                eval_set="braid@6x6*4", disagree_share=0.0, total_steps=8 * 32 * 4, num_envs=8, num_steps=32,
+                eval_every=2, tensorboard=False, max_steps=64, learning_rate=3e-4, progress_weight=0.1)
+    result = train(args)
+    assert result.metrics["update"] == 4 and math.isfinite(result.metrics["value_loss"])
+    loaded, meta = load_policy(result.checkpoint)
+    assert meta.architecture == {"kind": "mlp", "fields": ["cell", "heading", "feasible", "lookahead", "walls"],
+                                 "hidden": 32, "layers": 2}
+    assert (tmp_path / "m" / "log.csv").read_text().count("\n") == 3
+    with pytest.raises(ValueError, match="architecture"):
+        train(Args(out=str(tmp_path / "x"), architecture="cnn", maze_set="braid@6x6*2", eval_set="braid@6x6*1",
+                   disagree_share=0.0, tensorboard=False))
+
+
+def test_plan_trained_finds_the_fastest_route_on_a_small_maze(tmp_path):
+    from planner.rl.plan import plan_trained
+    maze = generate("braid", 6, 6, seed=4, contest=True)
+    outcome = plan_trained(maze, "classic", out=tmp_path / "rl", updates=4, num_envs=8)
+    fastest = plan_fastest(maze, CLASSIC, "pivot").time_s
+    assert outcome.planner == "rl" and outcome.time_s is not None
+    assert fastest - 1e-9 <= outcome.time_s <= 1.02 * fastest
+    assert time_program(outcome.program, CLASSIC).time_s == pytest.approx(outcome.time_s)

@@ -7,6 +7,11 @@ model and stream again. Prints predicted against measured route times before and
 calibration (the first routes are the fit's hold-out: not used in it), the fitted parameters
 against the emulator's truth, and writes pictures: the calibration fit, the route times and
 the routes on the maze. Everything lands under --out (default out/loop/).
+
+With --rl, a value-iteration-network policy is also trained on the maze in the RL sim with
+the fitted model's step times (a fresh per-maze policy: the shipped general one is for
+16x16 mazes only), and its greedy route is streamed like the others: one more row,
+stage calibrated, planner rl.
 """
 
 from __future__ import annotations
@@ -41,7 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", metavar="DIR", default="out/loop",
                         help="folder for telemetry, the fitted model and pictures (default: out/loop)")
     parser.add_argument("--rl", action="store_true",
-                        help="also fine-tune the RL policy on the fitted model (not available yet)")
+                        help="also train an RL policy on the maze with the fitted model and run its route")
+    parser.add_argument("--rl-updates", type=int, default=20, metavar="N",
+                        help="PPO updates of the --rl training (default: 20, well under a minute)")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 
@@ -80,9 +87,6 @@ def run(args: argparse.Namespace) -> int:
     from planner.plan import plan
     from planner.timing import dumps_timing, load_timing
 
-    if args.rl:
-        raise CalibrationError("--rl: fine-tuning the RL policy on the fitted model is not available "
-                               "in this version; run without --rl")
     out = Path(args.out)
     output_path(out / "loop.png", suffixes=(".png",))
     maze = read_maze(args.maze).maze
@@ -123,6 +127,24 @@ def run(args: argparse.Namespace) -> int:
             logged.append((outcome, run))
         return logged
 
+    def run_policy(maze: Any, model: Any, timing_name: str) -> tuple[Any, Any]:
+        """Train a per-maze policy with ``model``'s step times, stream its greedy route."""
+        nonlocal seed
+        from planner.rl.plan import plan_trained
+
+        outcome = plan_trained(maze, timing_name, out=out / "rl", updates=args.rl_updates, seed=args.seed)
+        seed += 1
+        link = emulator_link(maze, truth, seed=seed, label=_shown(args.maze))
+        run = stream_logged(link, outcome.program, maze=maze, timing=model, root=telemetry, robot=robot,
+                            run_id=fresh(f"calibrated-rl-seed{seed}"), timing_name=timing_name,
+                            profile=args.profile)
+        predicted = float(outcome.time_s or 0.0)
+        rows.append({"stage": "calibrated", "planner": "rl", "program": format_program(outcome.program),
+                     "moves": outcome.moves, "turns": outcome.turns, "predicted_s": predicted,
+                     "measured_s": run.stats.measured_s,
+                     "error_pct": 100.0 * (predicted / run.stats.measured_s - 1.0), "telemetry": _shown(run.path)})
+        return outcome, run
+
     steps = progress(range(4), label="loop")
     next(steps, None)
     before = run_routes("nominal", nominal, args.timing)
@@ -143,6 +165,8 @@ def run(args: argparse.Namespace) -> int:
     except OSError as error:
         raise write_failed(timing_path, error) from None
     after = run_routes("calibrated", fitted, str(timing_path))
+    if args.rl:
+        after.append(run_policy(maze, fitted, str(timing_path)))
     for _ in steps:
         pass
     write_calibration_png(calibration, out / "calibration.png",

@@ -36,6 +36,10 @@ _HELP = {
     "update_epochs": "passes over each rollout", "minibatch_mazes": "mazes per minibatch",
     "clip_coef": "PPO clip range", "ent_coef": "entropy bonus (over valid actions)",
     "vf_coef": "value loss weight", "max_grad_norm": "gradient norm clip",
+    "architecture": "policy network: vin (value-iteration network) or mlp (the seed's design: an MLP "
+                    "over cell, heading, feasibility, lookahead and the flat wall map)",
+    "hidden": "units per hidden layer of the mlp architecture",
+    "num_minibatches": "minibatches per epoch of the mlp architecture's update",
     "iterations": "value-iteration backups in the network",
     "grad_iterations": "backups the gradient flows through",
     "goal_reward": "reward on reaching the goal", "time_weight": "reward per second: minus this",

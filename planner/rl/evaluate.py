@@ -108,7 +108,8 @@ class OracleAgent:
 
 class NetworkAgent:
     """A :class:`planner.rl.policy.MazePolicy`, greedy (argmax of the masked logits); the
-    plan of each pool maze is computed once."""
+    plan of each pool maze is computed once. An :class:`planner.rl.policy.MlpPolicy` is
+    run on the flat observation of every step."""
 
     def __init__(self, policy: Any, batch_plans: int = 32) -> None:
         self.policy = policy
@@ -130,6 +131,11 @@ class NetworkAgent:
 
     def act(self, sim: BatchSim) -> np.ndarray:
         import torch
+        if not hasattr(self.policy, "plan"):  # an MLP over the flat observation
+            from planner.rl.observation import observe
+            with torch.no_grad():
+                logits = self.policy(torch.as_tensor(observe(sim)), torch.as_tensor(sim.action_mask()))
+            return logits.argmax(dim=1).numpy()
         if self._pool is not sim.pool:
             self._plans(sim.pool)
         mask = torch.as_tensor(sim.action_mask())

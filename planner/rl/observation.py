@@ -62,21 +62,28 @@ def maze_features(pool: MazePool) -> np.ndarray:
 
 def observe(sim: BatchSim, static: np.ndarray | None = None) -> np.ndarray:
     """(B, size) float32 observations of every env of ``sim``."""
-    w, h = sim.pool.size
-    a = sim.n_actions
+    return observe_states(sim.pool, sim.maze, sim.x, sim.y, sim.h, sim.prev, sim.n_actions, static)
+
+
+def observe_states(pool: MazePool, maze: np.ndarray, x: np.ndarray, y: np.ndarray, h: np.ndarray,
+                   prev: np.ndarray, n_actions: int, static: np.ndarray | None = None) -> np.ndarray:
+    """(N, size) float32 observations of N states (pool maze index, x, y, heading, previous
+    action or -1), e.g. the final states of truncated episodes that PPO bootstraps from."""
+    w, h_ = pool.size
+    a = n_actions
     if static is None:
-        static = maze_features(sim.pool)
-    b = sim.batch
+        static = maze_features(pool)
+    b = len(maze)
     idx = np.arange(b)
-    s = field_slices(w, h, a)
-    obs = np.zeros((b, size(w, h, a)), np.float32)
-    obs[idx, s["cell"].start + sim.y * w + sim.x] = 1.0
-    obs[idx, s["heading"].start + sim.h] = 1.0
-    run = sim.runs()
-    rel = (sim.h[:, None] + np.arange(4)[None, :]) % 4
+    s = field_slices(w, h_, a)
+    obs = np.zeros((b, size(w, h_, a)), np.float32)
+    obs[idx, s["cell"].start + y * w + x] = 1.0
+    obs[idx, s["heading"].start + h] = 1.0
+    run = pool.run[maze, y, x]
+    rel = (h[:, None] + np.arange(4)[None, :]) % 4
     rel_run = run[idx[:, None], rel]
     obs[:, s["feasible"]] = rel_run > 0
-    obs[:, s["lookahead"]] = rel_run / max(max(w, h) - 1, 1)
-    obs[:, s["walls"].start:s["goal"].stop] = static[sim.maze]
-    obs[idx, s["previous"].start + np.where(sim.prev < 0, a, sim.prev)] = 1.0
+    obs[:, s["lookahead"]] = rel_run / max(max(w, h_) - 1, 1)
+    obs[:, s["walls"].start:s["goal"].stop] = static[maze]
+    obs[idx, s["previous"].start + np.where(prev < 0, a, prev)] = 1.0
     return obs

@@ -65,3 +65,18 @@ def plan_rl(maze: Maze, policy: str | Path = "general", *, timing: str | None = 
     timed = time_program(run.program, model)
     return PlanOutcome("rl", Route(run.cells, known.start_heading), timed.program, timed.time_s,
                        timed.breakdown, timing, profile)
+
+
+def plan_trained(maze: Maze, timing: str, *, out: str | Path, updates: int = 20, seed: int = 0,
+                 num_envs: int = 32) -> PlanOutcome:
+    """Train a fresh value-iteration-network policy on ``maze`` alone with ``timing``'s step
+    times (``updates`` masked-PPO updates of ``num_envs`` x 64 steps; checkpoints under
+    ``out``) and roll it out: the per-maze policy of the closed loop's ``--rl``."""
+    from planner.rl.ppo import Args, train
+
+    known = maze.known()
+    args = Args(out=str(out), seed=seed, timing=timing, total_steps=updates * num_envs * 64, num_envs=num_envs,
+                num_steps=64, max_steps=256, max_updates=updates, eval_every=max(1, updates // 4),
+                tensorboard=False)
+    result = train(args, mazes=[known])
+    return plan_rl(known, result.checkpoint, timing=timing, max_steps=256)

@@ -235,16 +235,69 @@ class PolicyMeta:
                    str(data.get("reproduce", "")), dict(data.get("training") or {}))
 
 
-def build_policy(meta: PolicyMeta, iterations: int | None = None) -> MazePolicy:
-    """The network ``meta`` describes (``iterations`` overrides its backups: the weights do
-    not depend on their number, and more backups see farther)."""
+SEED_FIELDS = ("cell", "heading", "feasible", "lookahead", "walls")
+
+
+class MlpPolicy(nn.Module):
+    """A plain MLP actor-critic over chosen observation fields (by default the seed's state
+    ``cell, heading, feasible, lookahead, walls``): the seed's design, kept as the measured
+    baseline that the value-iteration network is compared with. ``hidden`` units per layer,
+    ``layers`` tanh layers, separate actor and critic trunks (CleanRL's layout)."""
+
+    def __init__(self, width: int, height: int, n_actions: int, *, fields: tuple[str, ...] = SEED_FIELDS,
+                 hidden: int = 256, layers: int = 2) -> None:
+        super().__init__()
+        self.width, self.height, self.n_actions = width, height, n_actions
+        self.fields = tuple(fields)
+        slices = observation.field_slices(width, height, n_actions)
+        unknown = [f for f in self.fields if f not in slices]
+        if unknown:
+            raise ValueError(f"unknown observation field {unknown[0]!r}")
+        index = torch.cat([torch.arange(slices[f].start, slices[f].stop) for f in self.fields])
+        self.index: torch.Tensor
+        self.register_buffer("index", index, persistent=False)
+
+        def trunk(out: int, gain: float) -> nn.Sequential:
+            mods: list[nn.Module] = []
+            width_in = int(index.numel())
+            for _ in range(layers):
+                lin = nn.Linear(width_in, hidden)
+                nn.init.orthogonal_(lin.weight, math.sqrt(2))
+                nn.init.zeros_(lin.bias)
+                mods += [lin, nn.Tanh()]
+                width_in = hidden
+            last = nn.Linear(width_in, out)
+            nn.init.orthogonal_(last.weight, gain)
+            nn.init.zeros_(last.bias)
+            return nn.Sequential(*mods, last)
+
+        self.actor = trunk(n_actions, 0.01)
+        self.critic = trunk(1, 1.0)
+
+    def forward(self, obs: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """Logits (B, A) for observations (B, D) and action masks (B, A) bool."""
+        logits = self.actor(obs[:, self.index])
+        return torch.where(mask, logits, torch.full_like(logits, MASKED_LOGIT))
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.critic(obs[:, self.index])[:, 0]
+
+
+def build_policy(meta: PolicyMeta, iterations: int | None = None) -> Any:
+    """The network ``meta`` describes: ``architecture.kind`` ``value-iteration-network``
+    (:class:`MazePolicy`; ``iterations`` overrides its backups: the weights do not depend
+    on their number, and more backups see farther) or ``mlp`` (:class:`MlpPolicy`)."""
     arch = meta.architecture
+    if arch.get("kind") == "mlp":
+        return MlpPolicy(meta.width, meta.height, len(meta.actions),
+                         fields=tuple(arch.get("fields", SEED_FIELDS)), hidden=int(arch.get("hidden", 256)),
+                         layers=int(arch.get("layers", 2)))
     return MazePolicy(meta.width, meta.height, len(meta.actions),
                       iterations=iterations or int(arch.get("iterations", 64)),
                       grad_iterations=int(arch.get("grad_iterations", 4)))
 
 
-def save_policy(policy: MazePolicy, meta: PolicyMeta, path: str | Path) -> Path:
+def save_policy(policy: nn.Module, meta: PolicyMeta, path: str | Path) -> Path:
     """Write ``path`` (.pt state dict) and ``path`` with .json (metadata); returns the .pt path."""
     path = Path(path).with_suffix(".pt")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -265,7 +318,7 @@ def policy_path(name_or_path: str | Path) -> Path:
 
 
 def load_policy(name_or_path: str | Path, iterations: int | None = None, *,
-                threads: int | None = 1) -> tuple[MazePolicy, PolicyMeta]:
+                threads: int | None = 1) -> tuple[Any, PolicyMeta]:
     """Load a policy (state dict with ``weights_only=True``) and its metadata. Sets torch
     to ``threads`` threads (1: two threads on a shared 2-core machine are ~10x slower;
     ``None`` leaves torch's setting alone)."""

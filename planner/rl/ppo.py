@@ -9,7 +9,10 @@ would still have had, and only then is the step treated as an episode end for GA
 goal). ``torch.set_num_threads(args.threads)``, 1 by default: two threads on a shared 2-core
 machine are ~10x slower.
 
-The policy is :class:`planner.rl.policy.MazePolicy`. A rollout computes each maze's plan
+The policy is :class:`planner.rl.policy.MazePolicy` (``architecture="vin"``) or, as the
+measured baseline of the seed's design, :class:`planner.rl.policy.MlpPolicy` over the seed's
+flat state (``architecture="mlp"``: plain PPO, ``num_minibatches`` shuffled minibatches,
+the same masking, entropy and truncation rules; :func:`_train_mlp`). For the VIN a rollout computes each maze's plan
 once (the weights are fixed during it) and keeps its no-gradient part; the update reuses
 that part and differentiates the last ``grad_iterations`` backups (a target network, in
 effect), with minibatches grouped by maze so each plan is computed once per minibatch.
@@ -62,6 +65,9 @@ class Args:
     ent_coef: float = 0.0
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    architecture: str = "vin"
+    hidden: int = 256
+    num_minibatches: int = 4
     iterations: int = 64
     grad_iterations: int = 4
     goal_reward: float = 1.0
@@ -128,12 +134,20 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
     held_refs = [reference_times(m, model, args.profile) for m in held]
     held_names = [f"eval{i}" for i in range(len(held))]
 
-    arch = {"kind": "value-iteration-network", "iterations": args.iterations,
-            "grad_iterations": args.grad_iterations}
+    if args.architecture not in ("vin", "mlp"):
+        raise ValueError(f"architecture must be vin or mlp, not {args.architecture!r}")
+    if args.architecture == "mlp":
+        from planner.rl.policy import SEED_FIELDS
+        arch: dict[str, Any] = {"kind": "mlp", "fields": list(SEED_FIELDS), "hidden": args.hidden, "layers": 2}
+    else:
+        arch = {"kind": "value-iteration-network", "iterations": args.iterations,
+                "grad_iterations": args.grad_iterations}
     meta = PolicyMeta(width, height, tuple(c.text for c in actions), args.timing, args.profile, arch,
                       tuple(observation.layout(width, height, len(actions))), args.reproduce,
                       {"args": asdict(args), "train_mazes": len(train_mazes), "eval_mazes": len(held)})
     policy = build_policy(meta)
+    if args.architecture == "mlp":
+        return _train_mlp(args, policy, meta, sim, pool, held, held_refs, model, out, started, rng, on_progress)
     optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
     global_step, update = 0, 0
     if args.resume:
@@ -334,6 +348,166 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
     log_file.close()
     if writer is not None:
         writer.close()
+    metrics = dict(history[-1]) if history else {}
+    metrics["best_checkpoint"] = best_path
+    metrics["steps_per_s"] = global_step / max(time.monotonic() - started, 1e-9)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1, default=str) + "\n", encoding="utf-8")
+    return TrainResult(metrics, history, best_path)
+
+
+def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Sequence[Maze],
+               held_refs: Sequence[Any], model: Any, out: Path, started: float, rng: np.random.Generator,
+               on_progress: Callable[[dict[str, Any]], None] | None) -> TrainResult:
+    """Plain masked PPO for :class:`planner.rl.policy.MlpPolicy` on the flat observation
+    (the seed's design): same masking, valid-only entropy and truncation bootstrap as the
+    VIN loop, shuffled minibatches of steps; evaluation, checkpoints and log as there."""
+    import torch
+    from planner.rl import observation
+    from planner.rl.evaluate import NetworkAgent, evaluate_agent
+    from planner.rl.policy import save_policy
+
+    optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
+    global_step, update = 0, 0
+    if args.resume:
+        policy.load_state_dict(torch.load(Path(args.resume) / "last.pt", weights_only=True))
+        state = torch.load(Path(args.resume) / "train_state.pt", weights_only=True)
+        optimizer.load_state_dict(state["optimizer"])
+        global_step, update = int(state["global_step"]), int(state["update"])
+    static = observation.maze_features(pool)
+    n_envs, n_steps, n_actions = args.num_envs, args.num_steps, sim.n_actions
+    dim = observation.size(*pool.size, n_actions)
+    obs_buf = np.zeros((n_steps, n_envs, dim), np.float32)
+    masks = np.zeros((n_steps, n_envs, n_actions), bool)
+    acts = np.zeros((n_steps, n_envs), np.int64)
+    logps, values, rewards, dones = (np.zeros((n_steps, n_envs)) for _ in range(4))
+    total_updates = max(1, args.total_steps // (n_envs * n_steps))
+    history: list[dict[str, Any]] = []
+    best_score: tuple[float, ...] | None = None
+    best_path, evals_since_best = "", 0
+    episode_times: list[float] = []
+    episode_success: list[float] = []
+    held_names = [f"eval{i}" for i in range(len(held))]
+    log_file = (out / "log.csv").open("a" if args.resume else "w", newline="", encoding="utf-8")
+    log: csv.DictWriter | None = None
+
+    def out_of_budget() -> bool:
+        return bool((args.max_minutes and time.monotonic() - started > 60 * args.max_minutes)
+                    or (args.max_updates and update >= args.max_updates))
+
+    while update < total_updates and not out_of_budget():
+        update += 1
+        for t in range(n_steps):
+            obs = observation.observe(sim, static)
+            mask = sim.action_mask()
+            obs_buf[t], masks[t] = obs, mask
+            with torch.no_grad():
+                obs_t = torch.as_tensor(obs)
+                dist = torch.distributions.Categorical(logits=policy(obs_t, torch.as_tensor(mask)))
+                action = dist.sample()
+                logps[t] = dist.log_prob(action).numpy()
+                values[t] = policy.value(obs_t).numpy()
+            acts[t] = action.numpy()
+            result = sim.step(acts[t])
+            r = result.reward.copy()
+            trunc = np.nonzero(result.truncated)[0]
+            if trunc.size:
+                fs = result.final_state[trunc]
+                final_obs = observation.observe_states(pool, fs[:, 0], fs[:, 1], fs[:, 2], fs[:, 3],
+                                                       acts[t][trunc], n_actions, static)
+                with torch.no_grad():
+                    r[trunc] += args.gamma * policy.value(torch.as_tensor(final_obs)).numpy()
+            rewards[t] = r
+            dones[t] = result.terminated | result.truncated
+            for i in np.nonzero(dones[t])[0]:
+                episode_success.append(float(result.terminated[i]))
+                if result.terminated[i]:
+                    episode_times.append(float(result.final_time[i]))
+            global_step += n_envs
+        with torch.no_grad():
+            next_value = policy.value(torch.as_tensor(observation.observe(sim, static))).numpy()
+        advantages = np.zeros_like(rewards)
+        last = np.zeros(n_envs)
+        for t in reversed(range(n_steps)):
+            nv = next_value if t == n_steps - 1 else values[t + 1]
+            nonterminal = 1.0 - dones[t]
+            delta = rewards[t] + args.gamma * nv * nonterminal - values[t]
+            last = delta + args.gamma * args.gae_lambda * nonterminal * last
+            advantages[t] = last
+        returns = advantages + values
+        n_batch = n_steps * n_envs
+        b_obs = torch.as_tensor(obs_buf.reshape(n_batch, dim))
+        b_mask = torch.as_tensor(masks.reshape(n_batch, n_actions))
+        b_act = torch.as_tensor(acts.reshape(-1))
+        b_logp = torch.as_tensor(logps.reshape(-1), dtype=torch.float32)
+        b_adv = torch.as_tensor(advantages.reshape(-1), dtype=torch.float32)
+        b_ret = torch.as_tensor(returns.reshape(-1), dtype=torch.float32)
+        size = max(1, n_batch // max(1, args.num_minibatches))
+        kls, clipfracs = [], []
+        for _ in range(args.update_epochs):
+            order = torch.as_tensor(rng.permutation(n_batch))
+            for g in range(0, n_batch, size):
+                rows = order[g:g + size]
+                logits = policy(b_obs[rows], b_mask[rows])
+                logp_all = torch.log_softmax(logits, dim=1)
+                new_logp = logp_all.gather(1, b_act[rows][:, None])[:, 0]
+                probs = logp_all.exp()
+                entropy = -torch.where(b_mask[rows], probs * logp_all, torch.zeros_like(probs)).sum(dim=1)
+                log_ratio = new_logp - b_logp[rows]
+                ratio = log_ratio.exp()
+                with torch.no_grad():
+                    kls.append(float(((ratio - 1) - log_ratio).mean()))
+                    clipfracs.append(float(((ratio - 1.0).abs() > args.clip_coef).float().mean()))
+                adv = b_adv[rows]
+                if adv.numel() > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                pg_loss = torch.max(-adv * ratio, -adv * ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef)).mean()
+                v_loss = 0.5 * ((policy.value(b_obs[rows]) - b_ret[rows]) ** 2).mean()
+                ent = entropy.mean()
+                loss = pg_loss - args.ent_coef * ent + args.vf_coef * v_loss
+                optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(policy.parameters(), args.max_grad_norm)
+                optimizer.step()
+        b_val = values.reshape(-1)
+        explained = 1 - np.var(returns.reshape(-1) - b_val) / (np.var(returns.reshape(-1)) + 1e-12)
+        stats = {"policy_loss": pg_loss.item(), "value_loss": v_loss.item(), "entropy": ent.item(),
+                 "approx_kl": float(np.mean(kls)), "clipfrac": float(np.mean(clipfracs)),
+                 "explained_variance": float(explained)}
+        if update % args.eval_every == 0 or update >= total_updates or out_of_budget():
+            summary = evaluate_agent(NetworkAgent(policy), held, held_names, model, profile=args.profile,
+                                     max_steps=args.max_steps, references=held_refs)["summary"]
+            row = {"step": global_step, "update": update, "minutes": (time.monotonic() - started) / 60,
+                   "eval_success_rate": summary["success_rate"],
+                   "eval_median_ratio_fastest": summary["median_ratio_fastest"],
+                   "eval_gap_closed": summary["gap_closed"], "eval_within_1pct": summary["within_1pct"],
+                   "eval_mean_time_s": summary["mean_time_s"],
+                   "train_success_rate": float(np.mean(episode_success)) if episode_success else math.nan,
+                   "train_mean_time_s": float(np.mean(episode_times)) if episode_times else math.nan, **stats}
+            episode_times, episode_success = [], []
+            history.append(row)
+            if log is None:
+                log = csv.DictWriter(log_file, fieldnames=list(row))
+                if not args.resume:
+                    log.writeheader()
+            log.writerow(row)
+            log_file.flush()
+            score = (summary["success_rate"] or 0.0, -(summary["median_ratio_fastest"] or math.inf),
+                     summary["gap_closed"] or -math.inf, summary["within_1pct"] or 0.0,
+                     -(summary["mean_time_s"] or math.inf), row["train_success_rate"]
+                     if not math.isnan(row["train_success_rate"]) else 0.0)
+            save_policy(policy, meta, out / "last.pt")
+            torch.save({"optimizer": optimizer.state_dict(), "global_step": global_step, "update": update},
+                       out / "train_state.pt")
+            if best_score is None or score > best_score:
+                best_score, evals_since_best = score, 0
+                best_path = str(save_policy(policy, meta, out / "policy.pt"))
+            else:
+                evals_since_best += 1
+            if on_progress is not None:
+                on_progress({**row, "total_steps": args.total_steps})
+            if args.patience and evals_since_best >= args.patience:
+                break
+    log_file.close()
     metrics = dict(history[-1]) if history else {}
     metrics["best_checkpoint"] = best_path
     metrics["steps_per_s"] = global_step / max(time.monotonic() - started, 1e-9)
