@@ -20,7 +20,8 @@ emulator seeds) and the MEASURED route time is reported, mean over the seeds, fo
     .venv/bin/python bench/bench_rl_truth.py --out bench/results/rl_truth.md
 
 Defaults: the headline maze plus the first three 16x16 contest mazes of
-``../shared/mazes/micromouseonline-mazefiles/classic`` in name order (not chosen by result).
+``../shared/mazes/micromouseonline-mazefiles/classic`` in name order that have a route through
+their known walls (not chosen by result).
 """
 
 from __future__ import annotations
@@ -43,8 +44,19 @@ def default_mazes() -> list[str]:
     from planner.formats import load_maze
     out = [str(ROOT / "mazes" / "headline.txt")]
     if CLASSIC.is_dir():
-        contest = [p for p in sorted(CLASSIC.glob("*.txt")) if load_maze(p).size == (16, 16)]
-        out += [str(p) for p in contest[:3]]
+        from planner.errors import NoRouteError
+        from planner.search import bfs
+        for p in sorted(CLASSIC.glob("*.txt")):
+            maze = load_maze(p)
+            if maze.size != (16, 16):
+                continue
+            try:
+                bfs(maze.known())
+            except NoRouteError:
+                continue  # a file whose known walls close the goal off: nothing to run
+            out.append(str(p))
+            if len(out) == 4:
+                break
     return out
 
 

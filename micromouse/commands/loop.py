@@ -10,7 +10,8 @@ the routes on the maze. Everything lands under --out (default out/loop/).
 
 With --rl, a value-iteration-network policy is also trained on the maze in the RL sim with
 the fitted model's step times (a fresh per-maze policy: the shipped general one is for
-16x16 mazes only), and its greedy route is streamed like the others: one more row,
+16x16 mazes only), and its greedy route is streamed like the others, with the calibrated
+fastest route's emulator seed (so that the same program measures the same): one more row,
 stage calibrated, planner rl.
 """
 
@@ -129,11 +130,10 @@ def run(args: argparse.Namespace) -> int:
 
     def run_policy(maze: Any, model: Any, timing_name: str) -> tuple[Any, Any]:
         """Train a per-maze policy with ``model``'s step times, stream its greedy route."""
-        nonlocal seed
         from planner.rl.plan import plan_trained
 
         outcome = plan_trained(maze, timing_name, out=out / "rl", updates=args.rl_updates, seed=args.seed)
-        seed += 1
+        # The calibrated fastest route's emulator seed: the same program measures the same.
         link = emulator_link(maze, truth, seed=seed, label=_shown(args.maze))
         run = stream_logged(link, outcome.program, maze=maze, timing=model, root=telemetry, robot=robot,
                             run_id=fresh(f"calibrated-rl-seed{seed}"), timing_name=timing_name,

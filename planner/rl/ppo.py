@@ -375,7 +375,8 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
         global_step, update = int(state["global_step"]), int(state["update"])
     static = observation.maze_features(pool)
     n_envs, n_steps, n_actions = args.num_envs, args.num_steps, sim.n_actions
-    dim = observation.size(*pool.size, n_actions)
+    width, height = pool.size
+    dim = observation.size(width, height, n_actions)
     obs_buf = np.zeros((n_steps, n_envs, dim), np.float32)
     masks = np.zeros((n_steps, n_envs, n_actions), bool)
     acts = np.zeros((n_steps, n_envs), np.int64)
@@ -441,12 +442,12 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
         b_logp = torch.as_tensor(logps.reshape(-1), dtype=torch.float32)
         b_adv = torch.as_tensor(advantages.reshape(-1), dtype=torch.float32)
         b_ret = torch.as_tensor(returns.reshape(-1), dtype=torch.float32)
-        size = max(1, n_batch // max(1, args.num_minibatches))
+        chunk = max(1, n_batch // max(1, args.num_minibatches))
         kls, clipfracs = [], []
         for _ in range(args.update_epochs):
             order = torch.as_tensor(rng.permutation(n_batch))
-            for g in range(0, n_batch, size):
-                rows = order[g:g + size]
+            for g in range(0, n_batch, chunk):
+                rows = order[g:g + chunk]
                 logits = policy(b_obs[rows], b_mask[rows])
                 logp_all = torch.log_softmax(logits, dim=1)
                 new_logp = logp_all.gather(1, b_act[rows][:, None])[:, 0]
