@@ -35,6 +35,27 @@ CLASSES = {"perfect": "perfect", "braid": "braid", "partial-braid": "partial-bra
            "labyrinth": "labyrinth", "contest-like": "open:0.2"}
 
 
+def contest_mazes(count: int) -> list:
+    """The first ``count`` 16x16 contest mazes (name order) with a route through their known walls."""
+    from planner.errors import NoRouteError
+    from planner.formats import load_maze
+    from planner.search import bfs
+    folder = ROOT.parent / "shared" / "mazes" / "micromouseonline-mazefiles" / "classic"
+    out = []
+    for path in sorted(folder.glob("*.txt")):
+        maze = load_maze(path).known()
+        if maze.size != (16, 16):
+            continue
+        try:
+            bfs(maze)
+        except NoRouteError:
+            continue
+        out.append(maze)
+        if len(out) == count:
+            break
+    return out
+
+
 def cell_text(summary: dict) -> str:
     rate = summary["success_rate"]
     ratio = summary["median_ratio_fastest"]
@@ -53,6 +74,11 @@ def main() -> None:
     parser.add_argument("--classes", default=",".join(CLASSES))
     parser.add_argument("--runs", default="runs/rl_classes", help="folder for the per-class checkpoints")
     parser.add_argument("--out", default="bench/results/rl_classes.md")
+    parser.add_argument("--contest", type=int, default=0, metavar="N",
+                        help="add a column: the first N 16x16 contest mazes of ../shared/mazes (classic) "
+                             "that have a route")
+    parser.add_argument("--reuse", action="store_true",
+                        help="load the per-class checkpoints of an earlier run from --runs instead of training")
     args = parser.parse_args()
 
     import torch
@@ -69,11 +95,14 @@ def main() -> None:
     classes = [c for c in args.classes.split(",") if c]
     tests = {c: generate_set(f"{CLASSES[c]}@{n}x{n}*{args.test_mazes}", seed=5_000_000 + 100_000 * i)
              for i, c in enumerate(classes)}
+    if args.contest and n == 16:
+        tests["contest (corpus)"] = contest_mazes(args.contest)
     refs = {c: [reference_times(m, model) for m in ms] for c, ms in tests.items()}
+    columns = list(tests)
 
     def row_of(make_agent) -> dict[str, dict]:
         out = {}
-        for c in classes:
+        for c in columns:
             names = [f"{c}{i}" for i in range(len(tests[c]))]
             out[c] = evaluate_agent(make_agent(), tests[c], names, model, max_steps=256,
                                     references=refs[c])["summary"]
@@ -83,7 +112,15 @@ def main() -> None:
     rows.append(("random valid action", row_of(lambda: RandomAgent(seed=args.seed)), "-"))
     rows.append(("BFS-greedy (floor)", row_of(BfsGreedyAgent), "-"))
     budget = args.max_updates * args.num_envs * args.num_steps
+    previous = {}
+    if args.reuse and Path(args.out).with_suffix(".json").is_file():
+        previous = json.loads(Path(args.out).with_suffix(".json").read_text(encoding="utf-8"))
     for i, c in enumerate(classes):
+        name = f"VIN trained on {c}"
+        if args.reuse:
+            policy, _ = load_policy(f"{args.runs}/{c}/policy.pt")
+            rows.append((name, row_of(lambda: NetworkAgent(policy)), previous.get(name, {}).get("train_wall", "?")))
+            continue
         started = time.monotonic()
         targs = Args(out=f"{args.runs}/{c}", seed=args.seed, maze_set=f"{CLASSES[c]}@{n}x{n}*{args.train_mazes}",
                      eval_set=f"{CLASSES[c]}@{n}x{n}*10", eval_seed=9_000_000 + i, disagree_share=0.0,
@@ -93,7 +130,7 @@ def main() -> None:
         result = train(targs)
         minutes = (time.monotonic() - started) / 60
         policy, _ = load_policy(result.checkpoint)
-        rows.append((f"VIN trained on {c}", row_of(lambda: NetworkAgent(policy)),
+        rows.append((name, row_of(lambda: NetworkAgent(policy)),
                      f"{minutes:.1f} min"))
         print(f"trained on {c}: {minutes:.1f} min", file=sys.stderr, flush=True)
     if n == 16:
@@ -107,11 +144,11 @@ def main() -> None:
              f"{args.train_mazes} mazes, {args.max_updates} PPO updates x {args.num_envs} envs x "
              f"{args.num_steps} steps = {budget:,} env steps, seed {args.seed}, one torch thread, "
              f"on a shared 2-core machine.", "",
-             "Command: `.venv/bin/python bench/bench_rl_classes.py " + " ".join(sys.argv[1:]) + "`", "",
-             "| trained on \\ tested on | " + " | ".join(classes) + " | train wall |",
-             "|---|" + "---|" * len(classes) + "---|"]
+             "Command: `.venv/bin/python bench/bench_rl_classes.py " + " ".join(a for a in sys.argv[1:] if a != "--reuse") + "`", "",
+             "| trained on \\ tested on | " + " | ".join(columns) + " | train wall |",
+             "|---|" + "---|" * len(columns) + "---|"]
     for name, cells, wall in rows:
-        lines.append(f"| {name} | " + " | ".join(cell_text(cells[c]) for c in classes) + f" | {wall} |")
+        lines.append(f"| {name} | " + " | ".join(cell_text(cells[c]) for c in columns) + f" | {wall} |")
     text = "\n".join(lines) + "\n"
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -15,7 +15,11 @@ emulator seeds) and the MEASURED route time is reported, mean over the seeds, fo
   (as ``micromouse loop`` does);
 * ``fastest (truth model)``: the fastest-time planner given the truth model itself (an upper
   reference: no planner has it);
-* ``rl (trained on truth)``: the policy's greedy rollout.
+* ``rl (trained on truth)``: the policy's greedy rollout;
+* ``rl (nominal, spread S)``: a policy trained without the truth, on the nominal model with
+  domain-randomised timing (``timing_spread`` S: accelerations, top speeds and pivot times
+  each scaled by a factor drawn from [1 - S, 1 + S] per episode), the other way to get
+  robustness to dynamics the nominal model lacks.
 
     .venv/bin/python bench/bench_rl_truth.py --out bench/results/rl_truth.md
 
@@ -98,6 +102,7 @@ def main() -> None:
     parser.add_argument("--max-updates", type=int, default=30)
     parser.add_argument("--num-envs", type=int, default=32)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--spread", type=float, default=0.3, help="timing spread of the randomised policy")
     parser.add_argument("--work", default="runs/rl_truth")
     parser.add_argument("--out", default="bench/results/rl_truth.md")
     args = parser.parse_args()
@@ -136,19 +141,21 @@ def main() -> None:
                 ("fastest (truth model)", "fastest", str(truth_path), truth_model)):
             outcome = plan(maze, planner_name, timing=timing_path, profile="pivot")
             entries.append((label, outcome.program, time_program(outcome.program, truth_model).time_s, None))
-        started = time.monotonic()
-        targs = Args(out=str(work / Path(path).stem), seed=args.seed, timing=str(truth_path),
-                     total_steps=args.max_updates * args.num_envs * 64, num_envs=args.num_envs, num_steps=64,
-                     max_steps=256, max_updates=args.max_updates, eval_every=5, tensorboard=False)
-        result = train(targs, mazes=[maze])
-        minutes = (time.monotonic() - started) / 60
-        policy, _ = load_policy(result.checkpoint)
-        run = rollout(NetworkAgent(policy), [maze], truth_model, max_steps=256)[0]
-        if run.success:
-            entries.append(("rl (trained on truth)", run.program, time_program(run.program, truth_model).time_s,
+        for label, timing, spread in (("rl (trained on truth)", str(truth_path), 0.0),
+                                      (f"rl (nominal, spread {args.spread:g})", args.nominal, args.spread)):
+            started = time.monotonic()
+            suffix = "" if spread == 0 else f"-spread{spread:g}"
+            targs = Args(out=str(work / (Path(path).stem + suffix)), seed=args.seed, timing=timing,
+                         timing_spread=spread, total_steps=args.max_updates * args.num_envs * 64,
+                         num_envs=args.num_envs, num_steps=64, max_steps=256, max_updates=args.max_updates,
+                         eval_every=5, tensorboard=False)
+            result = train(targs, mazes=[maze])
+            minutes = (time.monotonic() - started) / 60
+            policy, _ = load_policy(result.checkpoint)
+            run = rollout(NetworkAgent(policy), [maze], truth_model, max_steps=256)[0]
+            program = run.program if run.success else None
+            entries.append((label, program, time_program(program, truth_model).time_s if program else None,
                             minutes))
-        else:
-            entries.append(("rl (trained on truth)", None, None, minutes))
         rows = []
         for label, program, sim_s, train_min in entries:
             m = measured(maze, program, truth, truth_model, work, seeds) if program else None
@@ -162,7 +169,7 @@ def main() -> None:
              f"nominal {args.nominal})", "",
              f"measured_s: mean over {args.runs} emulator seeds of the streamed route's measured time "
              f"(truth with sag and 2% noise); sim_truth_s: the same program timed by the truth-as-model "
-             f"(no sag, no noise). RL: {args.max_updates} PPO updates x {args.num_envs} envs x 64 steps "
+             f"(no sag, no noise). Each RL policy: {args.max_updates} PPO updates x {args.num_envs} envs x 64 steps "
              f"on the one maze, seed {args.seed}.", "",
              "Command: `.venv/bin/python bench/bench_rl_truth.py " + " ".join(sys.argv[1:]) + "`", "",
              "| maze | route | sim truth s | measured s | vs fastest (nominal) | straights | train |",
