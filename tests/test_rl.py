@@ -359,6 +359,11 @@ def test_ppo_trains_the_mlp_architecture(tmp_path):
     assert meta.architecture == {"kind": "mlp", "fields": ["cell", "heading", "feasible", "lookahead", "walls"],
                                  "hidden": 32, "layers": 2}
     assert (tmp_path / "m" / "log.csv").read_text().count("\n") == 3
+    # The export formats are the VIN's: an mlp gets one line saying so, not a traceback.
+    from micromouse.cli import main
+    out = tmp_path / "m.onnx"
+    assert main(["export", result.checkpoint, "--format", "onnx", "-o", str(out), "--json"]) == 2
+    assert not out.exists()
     with pytest.raises(ValueError, match="architecture"):
         train(Args(out=str(tmp_path / "x"), architecture="cnn", maze_set="braid@6x6*2", eval_set="braid@6x6*1",
                    disagree_share=0.0, tensorboard=False))

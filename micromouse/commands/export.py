@@ -59,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
     agent, meta = load_agent(args.policy)
     policy: Any = agent.policy
     meta_: Any = meta
+    if meta_.architecture.get("kind") == "mlp" and args.format != "program":
+        raise PolicyError(f"policy {args.policy!r} is an mlp (the seed's design): --format {args.format} "
+                          "exports the value-iteration network only; --format program works for both")
     maze = load_maze(args.maze) if args.maze else None
     if maze is not None and maze.size != (meta_.width, meta_.height):
         raise PolicyError(f"policy {args.policy!r} was trained for {meta_.width}x{meta_.height} mazes, "
