@@ -78,7 +78,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                 metavar="BOOL", help=f"{_HELP.get(f.name, f.name)} (default: {f.default})")
         else:
             metavar = {int: "N", float: "X"}.get(kind, "TEXT")
-            parser.add_argument(flag, type=kind, default=f.default, metavar=metavar,
+            choices = ("vin", "mlp") if f.name == "architecture" else None
+            parser.add_argument(flag, type=kind, default=f.default, metavar=metavar, choices=choices,
                                 help=f"{_HELP.get(f.name, f.name)} (default: {f.default!r})")
     add_json_argument(parser)
     parser.set_defaults(func=run)
