@@ -19,7 +19,9 @@ emulator seeds) and the MEASURED route time is reported, mean over the seeds, fo
 * ``rl (nominal, spread S)``: a policy trained without the truth, on the nominal model with
   domain-randomised timing (``timing_spread`` S: accelerations, top speeds and pivot times
   each scaled by a factor drawn from [1 - S, 1 + S] per episode), the other way to get
-  robustness to dynamics the nominal model lacks.
+  robustness to dynamics the nominal model lacks;
+* ``rl (nominal, no spread)``: the same without randomisation (the ablation: what the
+  policy's own learned costs give with the nominal model's rewards).
 
     .venv/bin/python bench/bench_rl_truth.py --out bench/results/rl_truth.md
 
@@ -141,10 +143,11 @@ def main() -> None:
                 ("fastest (truth model)", "fastest", str(truth_path), truth_model)):
             outcome = plan(maze, planner_name, timing=timing_path, profile="pivot")
             entries.append((label, outcome.program, time_program(outcome.program, truth_model).time_s, None))
-        for label, timing, spread in (("rl (trained on truth)", str(truth_path), 0.0),
-                                      (f"rl (nominal, spread {args.spread:g})", args.nominal, args.spread)):
+        for label, timing, spread, suffix in (
+                ("rl (trained on truth)", str(truth_path), 0.0, ""),
+                ("rl (nominal, no spread)", args.nominal, 0.0, "-nominal"),
+                (f"rl (nominal, spread {args.spread:g})", args.nominal, args.spread, f"-spread{args.spread:g}")):
             started = time.monotonic()
-            suffix = "" if spread == 0 else f"-spread{spread:g}"
             targs = Args(out=str(work / (Path(path).stem + suffix)), seed=args.seed, timing=timing,
                          timing_spread=spread, total_steps=args.max_updates * args.num_envs * 64,
                          num_envs=args.num_envs, num_steps=64, max_steps=256, max_updates=args.max_updates,
