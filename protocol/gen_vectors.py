@@ -9,10 +9,14 @@ line (so a small C reader can take it apart), of three kinds:
   (bodies, in order) and the number of ``bad`` frames (CRC, length, COBS, over-long).
 * ``retained``: the retained block's 17 bytes for ``boot_count``, ``executed``, ``session``
   (SPEC.md section 3); an MCU booting from it counts one more boot, a corrupted one is a cold boot.
-* ``scenario`` then ``step`` lines (``reset``: a warm reset instead of host bytes): a freshly booted MCU (cold, empty program store, every
-  command taking 1000 ms, the clock standing at 0 ms) is fed each step's ``host`` bytes; ``mcu``
-  is every byte it sends in answer (``frames`` names them, for people). Generated from
-  protocol/mcu.py; the C library must send the same bytes.
+* ``scenario`` then ``step`` lines (``reset``: a warm reset instead of host bytes): a freshly booted MCU (cold, empty program store, the
+  clock standing at 0 ms) is fed each step's ``host`` bytes; ``mcu`` is every byte it sends in
+  answer (``frames`` names them, for people). Generated from protocol/mcu.py; the C library must
+  send the same bytes. The scenario line describes its fake board: every command takes ``ms``
+  and ends at pose ``x``, ``y``, ``heading`` sensing ``walls`` (255, 255, 255, 0: no pose
+  tracked), except that a command whose first opcode byte is ``crash_opcode`` (-1: none) drives
+  into a wall after ``crash_ms`` and stops at ``crash_x``, ``crash_y``, ``crash_heading`` sensing
+  ``crash_walls`` (SPEC.md section 5, crash).
 
 ``--check`` exits 1 when the file is stale.
 """
@@ -23,11 +27,11 @@ import json
 import sys
 from dataclasses import fields
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 from protocol import messages as M
-from protocol.config import LinkConfig, McuConfig
-from protocol.definitions import VERSION
+from protocol.config import TELEMETRY_CRASHED, LinkConfig, McuConfig, MotionOutcome
+from protocol.definitions import ERROR_CODES, VERSION
 from protocol.frames import Frame, FrameDecoder, crc32, encode_frame, frame_body
 from protocol.mcu import McuLink, retained_image
 
@@ -84,9 +88,13 @@ def frame_vectors() -> Iterator[dict[str, Any]]:
     yield _frame("nak bad_frame", M.Nak(4, 1, 0), session=1)
     yield _frame("nak held", M.Nak(250, 2, 0b1110), session=1)
     yield _frame("status", M.Status(2, 7, 3, 9, 100, 90, 123456, 0xDEADBEEF, crc32(PROGRAM), 2), session=1)
-    yield _frame("telemetry", M.Telemetry(12, 0x81, 0, 5000, 375, -420, -3), session=1)
+    yield _frame("telemetry", M.Telemetry(12, 0x81, 0, 5000, 375, -420, -3, 1, 11, 0, 0xBA, 0), session=1)
+    yield _frame("telemetry pose unknown", M.Telemetry(3, 0x80, 1, 70, 250, 0, 0, 255, 255, 255, 0, 0), session=1)
+    yield _frame("telemetry crashed", M.Telemetry(5, 0x04, 0, 2960, 130, 0, 0, 3, 5, 2, 0x72, TELEMETRY_CRASHED),
+                 session=1)
     yield _frame("reset_notice", M.ResetNotice(8, 1, 1234, 3))
     yield _frame("error", M.Error(9, 0x14, 77), session=1)
+    yield _frame("error crash", M.Error(ERROR_CODES["crash"], M.Stream.ID, 5), session=1)
     yield _frame("program_stored", M.ProgramStored(len(PROGRAM), crc32(PROGRAM)), session=2)
 
 
@@ -131,11 +139,27 @@ RESET = b"reset"
 """A step's host bytes that stand for a warm reset instead (RAM lost, retained block kept)."""
 
 
-def scenario(name: str, steps: list[tuple[str, bytes]]) -> Iterator[dict[str, Any]]:
+PLAIN_BOARD: dict[str, int] = {"ms": 1000, "x": 255, "y": 255, "heading": 255, "walls": 0, "crash_opcode": -1,
+                               "crash_ms": 0, "crash_x": 255, "crash_y": 255, "crash_heading": 255, "crash_walls": 0}
+"""The scenarios' fake board: 1000 ms a command, no pose tracked, never a crash."""
+
+
+def board_motion(board: dict[str, int]) -> Callable[[bytes], MotionOutcome]:
+    """The ``duration`` hook of a scenario's fake board (see the module docstring)."""
+    def motion(raw: bytes) -> MotionOutcome:
+        if raw[0] == board["crash_opcode"]:
+            return MotionOutcome(board["crash_ms"] / 1000.0, board["crash_x"], board["crash_y"],
+                                 board["crash_heading"], board["crash_walls"], crashed=True)
+        return MotionOutcome(board["ms"] / 1000.0, board["x"], board["y"], board["heading"], board["walls"])
+    return motion
+
+
+def scenario(name: str, steps: list[tuple[str, bytes]],
+             board: dict[str, int] = PLAIN_BOARD) -> Iterator[dict[str, Any]]:
     """Run ``steps`` (comment, host bytes or RESET) through a freshly booted protocol.mcu at 0 ms."""
-    mcu = McuLink(LinkConfig(), McuConfig(duration=lambda raw: 1.0))
+    mcu = McuLink(LinkConfig(), McuConfig(duration=board_motion(board)))
     booted = mcu.reset(0.0, cold=True) + mcu.poll(0.0)
-    yield {"type": "scenario", "name": name}
+    yield {"type": "scenario", "name": name, **board}
     yield {"type": "step", "name": "boot", "host": "", "mcu": booted.hex(), "frames": _names(booted)}
     for comment, data in steps:
         if data is RESET:
@@ -183,6 +207,27 @@ def scenario_vectors() -> Iterator[dict[str, Any]]:
         ("upload_begin while running: busy", _wire(M.UploadBegin(4, 0), seq=n + 3, session=S)),
         ("stop", _wire(M.Stop(9), session=S)),
     ])
+    crash_board = {**PLAIN_BOARD, "x": 1, "y": 11, "heading": 0, "walls": 0xBA, "crash_opcode": 0x04,
+                   "crash_ms": 130, "crash_x": 3, "crash_y": 5, "crash_heading": 2, "crash_walls": 0x72}
+    yield from scenario("a crash into a wall ends the session; resume after it", [
+        ("hello", hello),
+        ("stream seq 0: F4 L R; F4 crashes: error(crash) first, the session ends, its telemetry",
+         stream(0, 0, [0x04, 0x80, 0x81])),
+        ("stream seq 1 in the ended session: nak no_session", stream(1, 3, [0x80])),
+        ("upload_begin in the ended session: nak no_session",
+         _wire(M.UploadBegin(4, 0), seq=1, session=S)),
+        ("hello session 6 with RESUME: executed 1 (the crashed command counted)", _wire(M.Hello(VERSION, 1, 6, 1))),
+        ("stream from index 1: L R (they wait for the crashed motion's 130 ms)",
+         _wire(M.Stream(1, bytes([0x80, 0x81])), seq=0, session=6)),
+    ], crash_board)
+    crash_program = bytes([0x04, 0x80, 0x81])                  # F4 L R: F4 crashes
+    yield from scenario("a program that crashes into a wall", [
+        ("hello", hello),
+        ("upload_begin", _wire(M.UploadBegin(len(crash_program), crc32(crash_program)), seq=0, session=S)),
+        ("upload_chunk", _wire(M.UploadChunk(0, crash_program), seq=1, session=S)),
+        ("upload_commit", _wire(M.UploadCommit(crc32(crash_program)), seq=2, session=S)),
+        ("run: F4 crashes at once: error(crash, ref_msg = run, detail = 0), the run and session end", _wire(M.Run(crc32(crash_program), 0), seq=3, session=S)),
+    ], crash_board)
     yield from scenario("refusals", [
         ("stream before any hello: nak no_session", stream(0, 0, [0x05])),
         ("hello with another version: identify session 0", _wire(M.Hello(VERSION ^ 1, 1, S, 0))),
