@@ -38,10 +38,12 @@ static int flash_read(void *ctx, uint8_t slot, uint32_t offset, uint8_t *data, s
     return 0;
 }
 
-static uint32_t motion(void *ctx, const uint8_t *c, uint8_t len, uint8_t source, uint32_t index)
+static void motion(void *ctx, const uint8_t *c, uint8_t len, uint8_t source, uint32_t index, mm_motion *out)
 {
-    (void)ctx; (void)len; (void)source; (void)index;
-    return c[0];
+    (void)ctx; (void)len; (void)source;
+    out->ms = c[0];
+    out->x = (uint8_t)index;                  /* stands for the board's odometry and sensors */
+    out->walls = c[0];
 }
 
 static const mm_port port = {0, tick, uart_write, flash_erase, flash_write, flash_read, motion, 0};

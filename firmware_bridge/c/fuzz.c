@@ -11,7 +11,9 @@
  *   kind 2  len main-loop passes 25 ms apart (motions run, programs end), or with bit 7
  *                set one jump of len * len ms (deadman, nak holdoff, status)
  *   kind 3  a warm reset (retained block and flash kept)
- *   kind 4  the running motion fails (mm_motion_fault)
+ *   kind 4  the running motion fails (mm_motion_fault): a crash found during it (len bit 2),
+ *                or a firmware-defined fault; and every motion of an opcode ending in 0xD
+ *                crashes into a wall as it starts
  *   kind 5  the UART stops taking bytes (len bit 0) or takes them again; flash erase and
  *           write fail (len bit 1: a worn sector, a driver error) or work again
  * After every operation the library's invariants are checked, and every byte the MCU sends must
@@ -88,11 +90,17 @@ static int fread_(void *ctx, uint8_t slot, uint32_t offset, uint8_t *data, size_
     return 0;
 }
 
-static uint32_t motion(void *ctx, const uint8_t *c, uint8_t len, uint8_t source, uint32_t index)
+static void motion(void *ctx, const uint8_t *c, uint8_t len, uint8_t source, uint32_t index, mm_motion *out)
 {
-    (void)ctx; (void)source; (void)index;
+    (void)ctx; (void)source;
     CHECK(len == 1u || len == MM_OP_EXTENDED_SIZE);
-    return (uint32_t)(c[0] & 0x0Fu) * 5u;
+    CHECK(out->x == MM_POSE_UNKNOWN && out->walls == 0u && !out->crashed);
+    out->ms = (uint32_t)(c[0] & 0x0Fu) * 5u;
+    out->x = (uint8_t)index;
+    out->y = c[0];
+    out->heading = (uint8_t)(index & 7u);
+    out->walls = (uint8_t)(c[len - 1u] ^ index);
+    out->crashed = (uint8_t)((c[0] & 0x0Fu) == 0x0Du);   /* F13, D13, FV90R, ...: into a wall */
 }
 
 static void halt(void *ctx)
@@ -187,7 +195,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             mm_decoder_reset(&out_decoder);   /* a frame cut off by the reset is not sent */
             break;
         case 4:
-            mm_motion_fault(&mcu, (uint8_t)(MM_ERR_FIRMWARE_BASE + (len & 3u)));
+            mm_motion_fault(&mcu, (uint8_t)((len & 4u) ? MM_ERR_CRASH : MM_ERR_FIRMWARE_BASE + (len & 3u)));
             break;
         default:
             uart_blocked = len & 1u;

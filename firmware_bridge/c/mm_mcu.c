@@ -242,7 +242,7 @@ static void send_program_stored(mm_mcu *m)
 }
 
 static void send_telemetry(mm_mcu *m, uint32_t index, uint8_t opcode, uint8_t source,
-                           uint32_t start, uint32_t duration)
+                           uint32_t start, const mm_motion *done)
 {
 #if MM_CFG_TELEMETRY
     uint8_t p[MM_TELEMETRY_SIZE];
@@ -250,12 +250,17 @@ static void send_telemetry(mm_mcu *m, uint32_t index, uint8_t opcode, uint8_t so
     p[MM_TELEMETRY_OPCODE_OFFSET] = opcode;
     p[MM_TELEMETRY_SOURCE_OFFSET] = source;
     mm_put_u32(p + MM_TELEMETRY_START_TICK_OFFSET, start);
-    mm_put_u32(p + MM_TELEMETRY_DURATION_TICKS_OFFSET, duration);
+    mm_put_u32(p + MM_TELEMETRY_DURATION_TICKS_OFFSET, done->ms);
     mm_put_u16(p + MM_TELEMETRY_SPEED_MM_S_OFFSET, 0u);
     mm_put_u16(p + MM_TELEMETRY_POSITION_ERROR_MM_OFFSET, 0u);
+    p[MM_TELEMETRY_X_OFFSET] = done->x;
+    p[MM_TELEMETRY_Y_OFFSET] = done->y;
+    p[MM_TELEMETRY_HEADING_OFFSET] = done->heading;
+    p[MM_TELEMETRY_WALLS_OFFSET] = done->walls;
+    p[MM_TELEMETRY_FLAGS_OFFSET] = (uint8_t)(done->crashed ? MM_TELEMETRY_FLAG_CRASHED : 0u);
     send(m, MM_MSG_TELEMETRY, m->session, p, MM_TELEMETRY_SIZE);
 #else
-    (void)m; (void)index; (void)opcode; (void)source; (void)start; (void)duration;
+    (void)m; (void)index; (void)opcode; (void)source; (void)start; (void)done;
 #endif
 }
 
@@ -388,7 +393,9 @@ static void flush_stream(mm_mcu *m)
     m->received = m->executed;
 }
 
-static void end_session(mm_mcu *m)
+/* The session ends as for a stop: held frames and the stream flushed, the program ended, a
+ * staged upload abandoned. The motion in progress goes on (a crash: to the wall). */
+static void close_session(mm_mcu *m)
 {
     flush_held(m);
     flush_stream(m);
@@ -396,6 +403,11 @@ static void end_session(mm_mcu *m)
     m->state = MM_STATE_STOPPED;
     m->running = 0;
     m->staging = 0;
+}
+
+static void end_session(mm_mcu *m)
+{
+    close_session(m);
     if (m->moving && m->port->halt != NULL) {
         m->port->halt(m->port->ctx);
     }
@@ -774,23 +786,46 @@ static void send_fault(mm_mcu *m)
     queue_frame(m, MM_MSG_ERROR, m->session, p, MM_ERROR_SIZE, TX_ORDERED);
 }
 
+/* A crash into a wall (§5 "Crash"): error(crash) in the session it happened in (a control
+ * frame: it leaves before the crashed command's telemetry), the session ends as for a stop
+ * without changing last_stop_id, and a status says so. */
+static void crash(mm_mcu *m, uint32_t now)
+{
+    m->fault_code = 0;
+    send_error(m, MM_ERR_CRASH, m->motion_source ? MM_MSG_RUN : MM_MSG_STREAM, m->motion_index);
+    close_session(m);
+    send_status(m, now);
+}
+
 static void start_motion(mm_mcu *m, const uint8_t *cmd, uint8_t len, uint8_t source,
                          uint32_t index, uint32_t now)
 {
-    uint32_t ms;
+    mm_motion done;
+    done.ms = 0;
+    done.x = done.y = done.heading = MM_POSE_UNKNOWN;
+    done.walls = 0;
+    done.crashed = 0;
     m->motion_source = source;
     m->motion_index = index;
-    ms = m->port->motion(m->port->ctx, cmd, len, source, index);
+    m->port->motion(m->port->ctx, cmd, len, source, index, &done);
     m->moving = 1;
     m->motion_start = now;
-    m->motion_ms = ms;
+    m->motion_ms = done.ms;
+    if (m->fault_code == MM_ERR_CRASH) {
+        done.crashed = 1;
+    }
+    if (done.crashed) {                       /* the mouse drives on until it meets the wall */
+        send_telemetry(m, index, cmd[0], source, now - m->boot_tick, &done);
+        crash(m, now);
+        return;
+    }
     if (m->fault_code) {                      /* failed at once: error, its telemetry, stop */
         send_fault(m);
-        send_telemetry(m, index, cmd[0], source, now - m->boot_tick, ms);
+        send_telemetry(m, index, cmd[0], source, now - m->boot_tick, &done);
         end_session(m);
         return;
     }
-    send_telemetry(m, index, cmd[0], source, now - m->boot_tick, ms);
+    send_telemetry(m, index, cmd[0], source, now - m->boot_tick, &done);
 }
 
 static int next_program_command(mm_mcu *m, uint8_t cmd[MM_OP_EXTENDED_SIZE], uint8_t *len)
@@ -843,15 +878,23 @@ static void run_commands(mm_mcu *m, uint32_t now)
 
 void mm_motion_fault(mm_mcu *m, uint8_t code)
 {
-    m->fault_code = code ? code : MM_ERR_FIRMWARE_BASE;
+    m->fault_code = (code == MM_ERR_CRASH || code >= MM_ERR_FIRMWARE_BASE) ? code : MM_ERR_FIRMWARE_BASE;
 }
 
 void mm_poll(mm_mcu *m)
 {
     uint32_t now = now_ms(m), dropped;
     if (m->fault_code && m->moving) {         /* failed during the motion */
-        send_fault(m);
-        end_session(m);
+        if (m->fault_code == MM_ERR_CRASH) {
+            crash(m, now);
+            if (m->port->halt != NULL) {
+                m->port->halt(m->port->ctx);
+            }
+            m->moving = 0;
+        } else {
+            send_fault(m);
+            end_session(m);
+        }
     }
     dropped = m->rx_dropped;
     if (dropped != m->rx_reported) {

@@ -10,11 +10,14 @@
  *   flash_erase  erase one program slot (0 or 1) of MM_SLOT_SIZE bytes; return 0 on success
  *   flash_write  program bytes into a slot (erased bytes only); return 0 on success
  *   flash_read   read bytes of a slot; return 0 on success
- *   motion       start one motion command (1 or 4 opcode bytes); return its duration in ms.
- *                The library starts the next command once that time has passed. A motion
- *                that fails (a crash, a sensor fault) calls mm_motion_fault() (from inside the
- *                callback or later): the library then reports error(code) and stops as for a
- *                `stop`.
+ *   motion       start one motion command (1 or 4 opcode bytes) and fill *out: its duration
+ *                in ms (the library starts the next command once that time has passed), the
+ *                pose after it and the walls its sensors saw there (telemetry x, y, heading,
+ *                walls; the library fills "not known" before the call), and `crashed` when it
+ *                drives into a wall (then `ms` is the time until it stops against the wall):
+ *                the library sends error(crash) and ends the session (SPEC.md section 5,
+ *                crash). A crash or another fault found later (a wheel slip, a motor fault)
+ *                calls mm_motion_fault() instead: MM_ERR_CRASH, or a code from 0x40 up.
  *   halt         (optional) bring the mouse to rest now: a stop, host silence, a fault.
  *
  * Wiring:
@@ -71,6 +74,26 @@
 #define MM_SLOT_SIZE (MM_SLOT_HEADER + MM_CFG_PROGRAM_CAPACITY)
 /* First firmware-defined error code: 0x40..0xFF are free for mm_motion_fault(). */
 #define MM_ERR_FIRMWARE_BASE 0x40u
+/* telemetry.x / y / heading of a board that does not track its pose */
+#define MM_POSE_UNKNOWN 0xFFu
+/* telemetry.walls bits (absolute directions): a wall there, and that direction was sensed */
+#define MM_WALL_N 0x01u
+#define MM_WALL_E 0x02u
+#define MM_WALL_S 0x04u
+#define MM_WALL_W 0x08u
+#define MM_SENSED_SHIFT 4u
+/* telemetry.flags bit 0: the command ended against a wall */
+#define MM_TELEMETRY_FLAG_CRASHED 0x01u
+
+/* What one motion did, as the port's motion callback reports it (the telemetry record's
+ * fields, SPEC.md section 4 `telemetry`). */
+typedef struct mm_motion {
+    uint32_t ms;                       /* duration; a crash: the time until the stop */
+    uint8_t x, y;                      /* lattice half cells after it (cell centre 2c+1); MM_POSE_UNKNOWN */
+    uint8_t heading;                   /* 0..7, 45-degree steps clockwise from north; MM_POSE_UNKNOWN */
+    uint8_t walls;                     /* bits 0..3 wall N E S W, bits 4..7 that side sensed; 0: nothing */
+    uint8_t crashed;                   /* 1: it drove into a wall and stopped there */
+} mm_motion;
 
 typedef struct mm_port {
     void *ctx;
@@ -80,8 +103,8 @@ typedef struct mm_port {
     int (*flash_write)(void *ctx, uint8_t slot, uint32_t offset, const uint8_t *data, size_t n);
     int (*flash_read)(void *ctx, uint8_t slot, uint32_t offset, uint8_t *data, size_t n);
     /* source: 0 stream, 1 program; index: stream index or program command index */
-    uint32_t (*motion)(void *ctx, const uint8_t *command, uint8_t length, uint8_t source,
-                       uint32_t index);
+    void (*motion)(void *ctx, const uint8_t *command, uint8_t length, uint8_t source,
+                   uint32_t index, mm_motion *out);
     void (*halt)(void *ctx);   /* may be NULL */
 } mm_port;
 
@@ -178,7 +201,9 @@ void mm_init(mm_mcu *m, const mm_port *port, mm_retained *retained, uint8_t caus
 void mm_rx_isr(mm_mcu *m, uint8_t byte);
 /* Main loop: parse what the ring holds, act on it, run commands, send what is due. */
 void mm_poll(mm_mcu *m);
-/* The running motion failed with a firmware-defined `code` (>= MM_ERR_FIRMWARE_BASE). */
+/* The running motion failed: MM_ERR_CRASH (it hit a wall: error(crash), the session ends,
+ * status), or a firmware-defined `code` >= MM_ERR_FIRMWARE_BASE (error(code) in order with
+ * telemetry, then a stop). */
 void mm_motion_fault(mm_mcu *m, uint8_t code);
 /* The retained block's bytes for these values (SPEC.md section 3); exposed for tests. */
 void mm_retained_image(uint8_t out[17], uint32_t boot_count, uint32_t executed, uint8_t session);

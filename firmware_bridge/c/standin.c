@@ -4,9 +4,10 @@
  * stdout, one line, then serves), so `micromouse flash/stream/run --port PATH` talk to it
  * exactly as to a board. Motion model: a duration per command (--ms-per-cell, --ms-per-turn),
  * optionally walked through a maze lattice (--maze FILE, written by the tests from the
- * planner's lattice: "NX NY X Y HEADING" then NX*NY '0'/'1' in x-major order); a motion
- * into a wall stops there and reports error 0x40 (crashed, detail = index), as the
- * Python emulator does. A fault model (--faults P --seed S: byte errors both ways, 60 %
+ * planner's lattice: "NX NY X Y HEADING" then NX*NY '0'/'1' in x-major order); every
+ * command reports the pose after it and the walls its front, left and right sensors saw, and a
+ * motion into a wall stops there: a crash (error(crash), detail = index, the session ends), as
+ * the Python emulator does. A fault model (--faults P --seed S: byte errors both ways, 60 %
  * bit flips, 20 % drops, 10 % duplicates, 10 % garbage inserted) and warm resets (--resets
  * MEAN_MS at random, or SIGUSR1) exercise the protocol's recovery. --log FILE records every
  * motion started ("X source index hex"), crashes ("C source index"), boots ("B count") and the
@@ -317,7 +318,28 @@ static unsigned duration_of(const uint8_t *cmd)
     return ms_per_turn;
 }
 
-static uint32_t motion(void *ctx, const uint8_t *cmd, uint8_t len, uint8_t source, uint32_t index)
+/* What the sensors see at the pose (SPEC.md section 5, telemetry walls): front, left and right
+ * sensors read walls only at a cell centre on an orthogonal heading, as the Python emulator's. */
+static uint8_t sensed_walls(void)
+{
+    static const int LOOKS[3] = {0, 6, 2};    /* front, left, right: eighths from the heading */
+    uint8_t walls = 0;
+    int k;
+    if (pose_x % 2 == 0 || pose_y % 2 == 0 || pose_h % 2 != 0) {
+        return 0;
+    }
+    for (k = 0; k < 3; k++) {
+        int d = mod8(pose_h + LOOKS[k]), side = d / 2;  /* 0 N, 1 E, 2 S, 3 W */
+        int wx = pose_x + DX[d], wy = pose_y + DY[d];
+        walls = (uint8_t)(walls | (1u << (MM_SENSED_SHIFT + (unsigned)side)));
+        if (wx < 0 || wy < 0 || wx >= nx || wy >= ny || !open_[wx][wy]) {
+            walls = (uint8_t)(walls | (1u << (unsigned)side));
+        }
+    }
+    return walls;
+}
+
+static void motion(void *ctx, const uint8_t *cmd, uint8_t len, uint8_t source, uint32_t index, mm_motion *out)
 {
     unsigned total = duration_of(cmd);
     uint8_t i;
@@ -335,15 +357,17 @@ static uint32_t motion(void *ctx, const uint8_t *cmd, uint8_t len, uint8_t sourc
         if (index == 0u) {                    /* a fresh stream or a run starts at the start */
             pose_x = start_x; pose_y = start_y; pose_h = start_h; crashed = 0;
         }
-        if (crashed || !steps_of(cmd, &w)) {
-            crashed = 1;
+        if (cmd[0] >= MM_OP_STOP && cmd[0] <= MM_OP_EXPLORE) {
+            total = 0;                        /* BEGIN / EXPLORE: no motion */
+        } else if (crashed || !steps_of(cmd, &w)) {
+            crashed = 1;                      /* against a wall already, or cannot start here */
             total = 0;
         } else {
             x = pose_x; y = pose_y;
             for (k = 0; k < w.n; k++) {
                 int ax = x + w.dx[k], ay = y + w.dy[k];
                 if (ax < 0 || ay < 0 || ax >= nx || ay >= ny || !open_[ax][ay]) {
-                    crashed = 1;
+                    crashed = 1;              /* it stops at the last open point, heading on */
                     total = (unsigned)((unsigned long)total * (unsigned long)k / (unsigned long)w.n);
                     break;
                 }
@@ -354,8 +378,14 @@ static uint32_t motion(void *ctx, const uint8_t *cmd, uint8_t len, uint8_t sourc
                 pose_h = w.heading;
             }
         }
+        if (pose_x < (int)MM_POSE_UNKNOWN && pose_y < (int)MM_POSE_UNKNOWN) {
+            out->x = (uint8_t)pose_x;
+            out->y = (uint8_t)pose_y;
+            out->heading = (uint8_t)pose_h;
+        }
+        out->walls = sensed_walls();
+        out->crashed = (uint8_t)crashed;
         if (crashed) {
-            mm_motion_fault(&mcu, 0x40u);
             if (log_file) {
                 fprintf(log_file, "C %u %lu\n", (unsigned)source, (unsigned long)index);
             }
@@ -366,7 +396,7 @@ static uint32_t motion(void *ctx, const uint8_t *cmd, uint8_t len, uint8_t sourc
     if (log_file) {
         fflush(log_file);
     }
-    return total;
+    out->ms = total;
 }
 
 static const mm_port port = {NULL, tick_ms, uart_write, flash_erase, flash_write, flash_read,

@@ -201,16 +201,32 @@ static int fread_(void *ctx, uint8_t slot, uint32_t offset, uint8_t *data, size_
     return 0;
 }
 
-static uint32_t motion(void *ctx, const uint8_t *c, uint8_t len, uint8_t source, uint32_t index)
+/* The scenario's fake board (its line names it, protocol/gen_vectors.py): every command takes
+ * `ms` and ends at one pose, except that the opcode `crash_opcode` drives into a wall. */
+static long board[11];
+static const char *const BOARD_KEYS[11] = {"ms", "x", "y", "heading", "walls", "crash_opcode", "crash_ms",
+                                           "crash_x", "crash_y", "crash_heading", "crash_walls"};
+
+static void motion(void *ctx, const uint8_t *c, uint8_t len, uint8_t source, uint32_t index, mm_motion *done)
 {
-    (void)ctx; (void)c; (void)len; (void)source; (void)index;
-    return 1000u;
+    int at = (long)c[0] == board[5] ? 6 : 0;
+    (void)ctx; (void)len; (void)source; (void)index;
+    done->ms = (uint32_t)board[at];
+    done->x = (uint8_t)board[at + 1];
+    done->y = (uint8_t)board[at + 2];
+    done->heading = (uint8_t)board[at + 3];
+    done->walls = (uint8_t)board[at + 4];
+    done->crashed = (uint8_t)(at != 0);
 }
 
 static const mm_port port = {NULL, tick, uart, erase, fwrite_, fread_, motion, NULL};
 
 static void start_scenario(void)
 {
+    int k;
+    for (k = 0; k < 11; k++) {
+        board[k] = get_int(line, BOARD_KEYS[k]);
+    }
     memset(&retained, 0, sizeof retained);           /* a cold boot */
     memset(flash, 0xFF, sizeof flash);
     mm_init(&mcu, &port, &retained, 0);
