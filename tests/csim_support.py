@@ -90,6 +90,12 @@ class _Mcu:
         self._view = view
 
     @property
+    def buffer(self) -> list[None]:
+        """Stream commands waiting on the board (one entry each), as the stand-in last logged."""
+        counts = [int(f[1]) for f in self._view.lines() if f[0] == "Q"]
+        return [None] * (counts[-1] if counts else 0)
+
+    @property
     def program_crc(self) -> int:
         crcs = [int(f[1], 16) for f in self._view.lines() if f[0] == "S"]
         return crcs[-1] if crcs else 0
@@ -156,6 +162,11 @@ class StandIn:
             self.path = self.process.stdout.readline().decode().strip()
             assert self.path.startswith("/dev/"), self.path
         self.view = StandInView(self.log, maze_path)
+        # its first boot is logged once its signal handlers are in place: a stop before that
+        # (a test that opens a board and closes it at once) would kill it instead of ending it
+        deadline = time.monotonic() + 20.0
+        while self.view.boots == 0 and self.process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
 
     def reset(self) -> None:
         """A warm reset (SIGUSR1): RAM lost but the retained block and the flash kept."""

@@ -60,6 +60,21 @@ def long_run_seed() -> bytes:
     return bytes(out)
 
 
+def crash_seed() -> bytes:
+    """A stream command that crashes as it starts (fuzz.c: opcodes ending in 0xD), a resume
+    after it, and a crash found during a motion (mm_motion_fault(MM_ERR_CRASH))."""
+    from protocol import messages as M
+    from protocol.definitions import VERSION
+    out = bytearray(op_frame(M.Hello(VERSION, 1, 5, 0), session=0))
+    out += op_frame(M.Stream(0, bytes([0x0D, 0x80, 0x81])), 0)       # F13 crashes at once
+    out += bytes([2, 4])
+    out += op_frame(M.Hello(VERSION, 1, 6, 1), session=0)            # resume from executed 1
+    out += op_frame(M.Stream(1, bytes([0x05, 0x80])), 0, session=6)
+    out += bytes([4, 4])                                             # the motion hits a wall
+    out += bytes([2, 10])
+    return bytes(out)
+
+
 def main() -> None:
     seeds: dict[str, bytearray] = {}
     name = ""
@@ -76,8 +91,11 @@ def main() -> None:
         elif v["type"] == "decode":
             seeds[f"decode {v['name']}"] = bytearray(ops_raw(bytes.fromhex(v["wire"])))
     seeds["long run"] = bytearray(long_run_seed())
+    seeds["crash"] = bytearray(crash_seed())
     out = HERE / "fuzz_corpus"
     out.mkdir(exist_ok=True)
+    for old in out.iterdir():                           # seeds of older vectors go
+        old.unlink()
     for data in seeds.values():
         (out / hashlib.sha1(data).hexdigest()[:16]).write_bytes(bytes(data))
     print(f"{len(seeds)} seeds in {out}")

@@ -10,8 +10,10 @@
  * the Python emulator does. A fault model (--faults P --seed S: byte errors both ways, 60 %
  * bit flips, 20 % drops, 10 % duplicates, 10 % garbage inserted) and warm resets (--resets
  * MEAN_MS at random, or SIGUSR1) exercise the protocol's recovery. --log FILE records every
- * motion started ("X source index hex"), crashes ("C source index"), boots ("B count") and the
- * stored program's CRC when it changes ("S crc"), for tests to check exactly-once.
+ * motion started ("X source index hex"), the pose after it ("P x y heading") or a crash
+ * ("C source index"), boots ("B count"), the stream commands waiting when that changes
+ * ("Q count") and the stored program's CRC when it changes ("S crc"), for tests to check
+ * exactly-once.
  */
 #include <errno.h>
 #include <fcntl.h>
@@ -488,6 +490,7 @@ static void usage(void)
 int main(int argc, char **argv)
 {
     int i, use_pty = 0;
+    unsigned last_buffered = 0;
     double next_reset = 0.0;
     struct sigaction sa;
     clock_gettime(CLOCK_MONOTONIC, &started);
@@ -602,6 +605,11 @@ int main(int argc, char **argv)
         }
         mm_poll(&mcu);
         drain_out();
+        if (log_file && mcu.stream_count != last_buffered) {
+            last_buffered = mcu.stream_count;
+            fprintf(log_file, "Q %u\n", (unsigned)last_buffered);
+            fflush(log_file);
+        }
         if (log_file && (mcu.active_slot == 0xFFu ? 0u : mcu.program_crc) != last_crc) {
             fprintf(log_file, "S %08lx\n", (unsigned long)mcu.program_crc);
             fflush(log_file);
