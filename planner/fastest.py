@@ -343,20 +343,7 @@ class _Graph:
         path.reverse()
         steps = np.diff(dist[path]) if len(path) > 1 else np.zeros(0)
         breakdown, straights_in_a_row = self.commands(path, steps.tolist())
-        program = tuple(command for command, _ in breakdown)
-        merged = merge_straights(program) if straights_in_a_row else program
-        if merged != program or (program and program[-1].op.is_straight is False
-                                 and model.exit_speed(program[-1], 0.0, 0.0) > model.end_speed):
-            timing = time_program(merged, model)  # rare: re-time what changed
-            breakdown, program, total = list(timing.breakdown), timing.program, timing.time_s
-        else:
-            total = 0.0
-            for _, t in breakdown:  # the order and the numbers time_program uses
-                total += t
-        if not math.isclose(total, float(dist[best]), rel_tol=1e-9, abs_tol=1e-9):
-            raise TimingModelError(f"internal: planned {dist[best]} s but the program times {total} s")
-        return FastestPlan(_route_of_program(program, start_pose(maze), maze.start_heading),
-                           program, total, tuple(breakdown), self.profile.name, model.name)
+        return _finish(maze, model, self.profile, breakdown, straights_in_a_row, float(dist[best]))
 
     def node(self, x: int, y: int, d: int) -> int:
         """The compact id of a pose (within a layer)."""
