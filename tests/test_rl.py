@@ -377,3 +377,18 @@ def test_plan_trained_finds_the_fastest_route_on_a_small_maze(tmp_path):
     assert outcome.planner == "rl" and outcome.time_s is not None
     assert fastest - 1e-9 <= outcome.time_s <= 1.02 * fastest
     assert time_program(outcome.program, CLASSIC).time_s == pytest.approx(outcome.time_s)
+
+
+def test_gae_stops_at_episode_ends_and_bootstraps_the_last_step():
+    import numpy as np
+    from planner.rl.ppo import gae
+
+    rewards = np.array([[1.0], [1.0], [1.0]])
+    values = np.array([[0.5], [0.5], [0.5]])
+    dones = np.array([[0.0], [1.0], [0.0]])      # the episode ends after step 1
+    advantages, returns = gae(rewards, values, dones, np.array([2.0]), gamma=0.5, lam=1.0)
+    # step 2 bootstraps the next value; step 1 ends its episode; step 0 sees step 1's return
+    assert returns[2, 0] == 1.0 + 0.5 * 2.0
+    assert returns[1, 0] == 1.0
+    assert returns[0, 0] == 1.0 + 0.5 * 1.0
+    assert np.allclose(advantages, returns - values)

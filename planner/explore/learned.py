@@ -267,7 +267,7 @@ def _policy_class() -> Any:
     from torch import nn
     from torch.nn import functional as F
 
-    from planner.rl.policy import _NEG, MazePolicy, Plan, _inverse_softplus
+    from planner.rl.policy import _NEG, MazePolicy, Plan, _inverse_softplus, iterate_backups
     from planner.rl.sim import N_TURNS
 
     class SearchPolicy(MazePolicy):
@@ -319,18 +319,7 @@ def _policy_class() -> Any:
                 q = torch.cat([q_turn, q_fwd], dim=3)
                 return q, torch.where(goal4, torch.zeros_like(v), q.max(dim=3).values)
 
-            n_frozen = max(self.iterations - self.grad_iterations, 0)
-            if frozen is None:
-                with torch.no_grad():
-                    frozen = v.detach()
-                    for _ in range(n_frozen):
-                        _, frozen = backup(frozen)
-            v = frozen if n_frozen else v
-            q = torch.zeros(0)
-            for _ in range(self.iterations - n_frozen):
-                q, v = backup(v)
-            if q.numel() == 0:
-                q, _ = backup(v)
+            q, v, frozen = iterate_backups(backup, v, frozen, self.iterations, self.grad_iterations)
             return Plan(q.reshape(b, 4, h, w, self.n_actions), v.reshape(b, 4, h, w), frozen)
 
     _SEARCH_POLICY = SearchPolicy
@@ -563,6 +552,7 @@ def train_search(args: SearchArgs, *, on_progress: Callable[[dict[str, Any]], No
     import torch
     from planner.rl.mazesets import generate_set
     from planner.rl.policy import PolicyMeta, save_policy
+    from planner.rl.ppo import gae
     from planner.rl.sim import action_table, action_times
     from planner.timing import load_timing
 
@@ -643,15 +633,7 @@ def train_search(args: SearchArgs, *, on_progress: Callable[[dict[str, Any]], No
             episodes += [(bool(step.terminated[i]), float(step.final_time[i])) for i in np.nonzero(dones[t])[0]]
             global_step += B
         next_value = values_of(sim.features(), sim.x, sim.y, sim.h)
-        advantages = np.zeros_like(rewards)
-        last = np.zeros(B)
-        for t in reversed(range(T)):
-            nv = next_value if t == T - 1 else values[t + 1]
-            nonterminal = 1.0 - dones[t]
-            delta = rewards[t] + args.gamma * nv * nonterminal - values[t]
-            last = delta + args.gamma * args.gae_lambda * nonterminal * last
-            advantages[t] = last
-        returns = advantages + values
+        advantages, returns = gae(rewards, values, dones, next_value, args.gamma, args.gae_lambda)
         f_static = torch.as_tensor(statics.reshape(T * B, -1))
         f_frozen = frozens.reshape(T * B, 4, n)
         f_pose = torch.as_tensor(poses.reshape(T * B, 3))

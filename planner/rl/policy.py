@@ -58,6 +58,26 @@ def _inverse_softplus(y: float) -> float:
     return math.log(math.expm1(y))
 
 
+def iterate_backups(backup: Any, v: torch.Tensor, frozen: torch.Tensor | None, iterations: int,
+                    grad_iterations: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``iterations`` Bellman backups of ``v``; only the last ``grad_iterations`` carry
+    gradients, the first ones run without (and are reused when ``frozen`` is given).
+    Returns (q of the last backup, the values, the frozen values)."""
+    n_frozen = max(iterations - grad_iterations, 0)
+    if frozen is None:
+        with torch.no_grad():
+            frozen = v.detach()
+            for _ in range(n_frozen):
+                _, frozen = backup(frozen)
+    v = frozen if n_frozen else v
+    q = torch.zeros(0)
+    for _ in range(iterations - n_frozen):
+        q, v = backup(v)
+    if q.numel() == 0:
+        q, _ = backup(v)
+    return q, v, frozen
+
+
 class Plan(NamedTuple):
     """Per maze: Q (B, 4, H, W, A) and V (B, 4, H, W), indexed [heading, y, x]; ``frozen``
     (B, 4, H*W) the value after the backups the gradient does not flow through."""
@@ -157,18 +177,7 @@ class MazePolicy(nn.Module):
             new_v = torch.where(goal4, torch.zeros_like(v), q.max(dim=3).values)
             return q, new_v
 
-        n_frozen = max(self.iterations - self.grad_iterations, 0)
-        if frozen is None:
-            with torch.no_grad():
-                frozen = v.detach()
-                for _ in range(n_frozen):
-                    _, frozen = backup(frozen)
-        v = frozen if n_frozen else v
-        q = torch.zeros(0)
-        for _ in range(self.iterations - n_frozen):
-            q, v = backup(v)
-        if q.numel() == 0:
-            q, _ = backup(v)
+        q, v, frozen = iterate_backups(backup, v, frozen, self.iterations, self.grad_iterations)
         return Plan(q.reshape(b, 4, h, w, self.n_actions), v.reshape(b, 4, h, w), frozen)
 
     def head(self, plan: Plan, index: torch.Tensor, x: torch.Tensor, y: torch.Tensor,

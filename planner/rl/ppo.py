@@ -95,6 +95,23 @@ class TrainResult:
     checkpoint: str = ""
 
 
+def gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, next_value: np.ndarray,
+        gamma: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised advantage estimates and returns over a (T, B) rollout. ``dones[t]`` ends the
+    episode after step t; a truncated step's reward already carries its bootstrapped value
+    (CleanRL's ``terminated or truncated`` bug avoided at the source)."""
+    advantages = np.zeros_like(rewards)
+    last = np.zeros(rewards.shape[1:])
+    steps = len(rewards)
+    for t in reversed(range(steps)):
+        nv = next_value if t == steps - 1 else values[t + 1]
+        nonterminal = 1.0 - dones[t]
+        delta = rewards[t] + gamma * nv * nonterminal - values[t]
+        last = delta + gamma * lam * nonterminal * last
+        advantages[t] = last
+    return advantages, advantages + values
+
+
 def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequence[Maze] | None = None,
           on_progress: Callable[[dict[str, Any]], None] | None = None) -> TrainResult:
     """Train a policy; ``mazes`` (e.g. one explored contest maze) replaces ``args.maze_set``,
@@ -251,15 +268,7 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
             global_step += n_envs
         next_value = state_values(sim.maze, sim.x, sim.y, sim.h)
         # ---------------------------------------------------------------- GAE
-        advantages = np.zeros_like(rewards)
-        last = np.zeros(n_envs)
-        for t in reversed(range(n_steps)):
-            nv = next_value if t == n_steps - 1 else values[t + 1]
-            nonterminal = 1.0 - dones[t]
-            delta = rewards[t] + args.gamma * nv * nonterminal - values[t]
-            last = delta + args.gamma * args.gae_lambda * nonterminal * last
-            advantages[t] = last
-        returns = advantages + values
+        advantages, returns = gae(rewards, values, dones, next_value, args.gamma, args.gae_lambda)
         # ---------------------------------------------------------------- update
         flat = lambda a: a.reshape(n_steps * n_envs, *a.shape[2:])  # noqa: E731
         b_mz, b_x, b_y, b_h = flat(mz), flat(xs), flat(ys), flat(hs)
@@ -426,15 +435,7 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
             global_step += n_envs
         with torch.no_grad():
             next_value = policy.value(torch.as_tensor(observation.observe(sim, static))).numpy()
-        advantages = np.zeros_like(rewards)
-        last = np.zeros(n_envs)
-        for t in reversed(range(n_steps)):
-            nv = next_value if t == n_steps - 1 else values[t + 1]
-            nonterminal = 1.0 - dones[t]
-            delta = rewards[t] + args.gamma * nv * nonterminal - values[t]
-            last = delta + args.gamma * args.gae_lambda * nonterminal * last
-            advantages[t] = last
-        returns = advantages + values
+        advantages, returns = gae(rewards, values, dones, next_value, args.gamma, args.gae_lambda)
         n_batch = n_steps * n_envs
         b_obs = torch.as_tensor(obs_buf.reshape(n_batch, dim))
         b_mask = torch.as_tensor(masks.reshape(n_batch, n_actions))
