@@ -112,6 +112,54 @@ def gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, next_value: 
     return advantages, advantages + values
 
 
+def eval_score(summary: dict[str, Any]) -> tuple[float, ...]:
+    """How good an evaluation is, compared as a tuple: success first, then the median ratio to
+    the fastest route, gap closed, share within 1% and mean time (a missing figure is worst)."""
+    return (summary["success_rate"] or 0.0, -(summary["median_ratio_fastest"] or math.inf),
+            summary["gap_closed"] or -math.inf, summary["within_1pct"] or 0.0,
+            -(summary["mean_time_s"] or math.inf))
+
+
+@dataclass
+class _Checkpoints:
+    """A run's checkpoints: the last one (policy and optimizer state, for --resume) after every
+    evaluation, the best one by score, and how many evaluations the best has stood."""
+
+    out: Path
+    best_score: tuple[float, ...] | None = None
+    best_path: str = ""
+    evals_since_best: int = 0
+
+    def save(self, score: tuple[float, ...], policy: Any, meta: Any, optimizer: Any,
+             global_step: int, update: int) -> None:
+        import torch
+
+        from planner.rl.policy import save_policy
+
+        save_policy(policy, meta, self.out / "last.pt")
+        torch.save({"optimizer": optimizer.state_dict(), "global_step": global_step, "update": update},
+                   self.out / "train_state.pt")
+        if self.best_score is None or score > self.best_score:
+            self.best_score, self.evals_since_best = score, 0
+            self.best_path = str(save_policy(policy, meta, self.out / "policy.pt"))
+        else:
+            self.evals_since_best += 1
+
+    def patience_spent(self, patience: int) -> bool:
+        """Early stopping: ``patience`` evaluations (0 = never) without a better one."""
+        return bool(patience) and self.evals_since_best >= patience
+
+
+def _finish_run(out: Path, history: list[dict[str, Any]], best_path: str, global_step: int,
+                started: float) -> TrainResult:
+    """The run's metrics (the last evaluation, the best checkpoint, speed), also in metrics.json."""
+    metrics = dict(history[-1]) if history else {}
+    metrics["best_checkpoint"] = best_path
+    metrics["steps_per_s"] = global_step / max(time.monotonic() - started, 1e-9)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1, default=str) + "\n", encoding="utf-8")
+    return TrainResult(metrics, history, best_path)
+
+
 def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequence[Maze] | None = None,
           on_progress: Callable[[dict[str, Any]], None] | None = None) -> TrainResult:
     """Train a policy; ``mazes`` (e.g. one explored contest maze) replaces ``args.maze_set``,
@@ -120,7 +168,7 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
     from planner.rl import observation
     from planner.rl.evaluate import NetworkAgent, evaluate_agent, reference_times
     from planner.rl.mazesets import Curriculum, generate_set, time_tables
-    from planner.rl.policy import PolicyMeta, build_policy, save_policy
+    from planner.rl.policy import PolicyMeta, build_policy
     from planner.rl.sim import BatchSim, MazePool, RewardConfig, action_table
     from planner.timing import load_timing
 
@@ -210,9 +258,7 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
         return (policy.value_scale * v + policy.value_bias).detach().numpy()
 
     history: list[dict[str, Any]] = []
-    best_score: tuple[float, float, float, float, float] | None = None
-    best_path = ""
-    evals_since_best = 0
+    checkpoints = _Checkpoints(out)
     stats: dict[str, float] = {}
     episode_times: list[float] = []
     episode_success: list[float] = []
@@ -339,29 +385,15 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
                 for k, v in row.items():
                     if isinstance(v, (int, float)) and v is not None and k != "step":
                         writer.add_scalar(k, v, global_step)
-            score = (summary["success_rate"] or 0.0, -(summary["median_ratio_fastest"] or math.inf),
-                     summary["gap_closed"] or -math.inf, summary["within_1pct"] or 0.0,
-                     -(summary["mean_time_s"] or math.inf))
-            save_policy(policy, meta, out / "last.pt")
-            torch.save({"optimizer": optimizer.state_dict(), "global_step": global_step, "update": update},
-                       out / "train_state.pt")
-            if best_score is None or score > best_score:
-                best_score, evals_since_best = score, 0
-                best_path = str(save_policy(policy, meta, out / "policy.pt"))
-            else:
-                evals_since_best += 1
+            checkpoints.save(eval_score(summary), policy, meta, optimizer, global_step, update)
             if on_progress is not None:
                 on_progress({**row, "total_steps": args.total_steps})
-            if args.patience and evals_since_best >= args.patience:
+            if checkpoints.patience_spent(args.patience):
                 break
     log_file.close()
     if writer is not None:
         writer.close()
-    metrics = dict(history[-1]) if history else {}
-    metrics["best_checkpoint"] = best_path
-    metrics["steps_per_s"] = global_step / max(time.monotonic() - started, 1e-9)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1, default=str) + "\n", encoding="utf-8")
-    return TrainResult(metrics, history, best_path)
+    return _finish_run(out, history, checkpoints.best_path, global_step, started)
 
 
 def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Sequence[Maze],
@@ -373,7 +405,6 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
     import torch
     from planner.rl import observation
     from planner.rl.evaluate import NetworkAgent, evaluate_agent
-    from planner.rl.policy import save_policy
 
     optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
     global_step, update = 0, 0
@@ -392,8 +423,7 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
     logps, values, rewards, dones = (np.zeros((n_steps, n_envs)) for _ in range(4))
     total_updates = max(1, args.total_steps // (n_envs * n_steps))
     history: list[dict[str, Any]] = []
-    best_score: tuple[float, ...] | None = None
-    best_path, evals_since_best = "", 0
+    checkpoints = _Checkpoints(out)
     episode_times: list[float] = []
     episode_success: list[float] = []
     held_names = [f"eval{i}" for i in range(len(held))]
@@ -493,25 +523,12 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
                     log.writeheader()
             log.writerow(row)
             log_file.flush()
-            score = (summary["success_rate"] or 0.0, -(summary["median_ratio_fastest"] or math.inf),
-                     summary["gap_closed"] or -math.inf, summary["within_1pct"] or 0.0,
-                     -(summary["mean_time_s"] or math.inf), row["train_success_rate"]
-                     if not math.isnan(row["train_success_rate"]) else 0.0)
-            save_policy(policy, meta, out / "last.pt")
-            torch.save({"optimizer": optimizer.state_dict(), "global_step": global_step, "update": update},
-                       out / "train_state.pt")
-            if best_score is None or score > best_score:
-                best_score, evals_since_best = score, 0
-                best_path = str(save_policy(policy, meta, out / "policy.pt"))
-            else:
-                evals_since_best += 1
+            train_success = row["train_success_rate"]
+            checkpoints.save(eval_score(summary) + (0.0 if math.isnan(train_success) else train_success,),
+                             policy, meta, optimizer, global_step, update)
             if on_progress is not None:
                 on_progress({**row, "total_steps": args.total_steps})
-            if args.patience and evals_since_best >= args.patience:
+            if checkpoints.patience_spent(args.patience):
                 break
     log_file.close()
-    metrics = dict(history[-1]) if history else {}
-    metrics["best_checkpoint"] = best_path
-    metrics["steps_per_s"] = global_step / max(time.monotonic() - started, 1e-9)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1, default=str) + "\n", encoding="utf-8")
-    return TrainResult(metrics, history, best_path)
+    return _finish_run(out, history, checkpoints.best_path, global_step, started)
