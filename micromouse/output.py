@@ -22,27 +22,38 @@ class OutputPathError(Exception):
 
 
 def output_path(path: str | os.PathLike[str], *, suffixes: tuple[str, ...] = ()) -> Path:
-    """``path``, ready to be written exactly as given.
+    """``path``, ready to be written exactly as given, its missing folders created.
 
-    A suffix outside ``suffixes`` (when given) is refused rather than silently changed.
-    Missing parent folders are created only inside the current folder; elsewhere the
-    folder must exist, so a typo never litters the filesystem.
+    A suffix outside ``suffixes`` (when given) is refused rather than silently changed; a
+    folder that cannot be created is named with the reason, in one line.
     """
     target = Path(path)
     if suffixes and target.suffix.lower() not in suffixes:
         raise OutputPathError(path, f"the file name must end in {' or '.join(suffixes)}")
     if target.is_dir():
         raise OutputPathError(path, "is a folder; give a file name")
-    parent = target.parent.resolve()
-    if not parent.is_dir():
-        here = Path.cwd().resolve()
-        if parent != here and here not in parent.parents:
-            raise OutputPathError(path, f"folder {target.parent} does not exist (only folders "
-                                        "inside the current one are created)")
-        try:
-            parent.mkdir(parents=True, exist_ok=True)
-        except OSError as error:
-            raise OutputPathError(path, f"cannot create its folder: {error.strerror}") from None
+    output_folder(target.parent, about=path)
+    return target
+
+
+def output_folder(folder: str | os.PathLike[str], *, about: str | os.PathLike[str] | None = None) -> Path:
+    """``folder``, created with its parents when missing (as ``mkdir -p``).
+
+    An error names ``about`` (the file being written, when there is one) and the folder that
+    could not be made, so ``--out /proc/nope`` says ``/proc/nope``, not a file inside it.
+    """
+    target = Path(folder)
+    if target.is_dir():
+        return target
+    if target.exists():
+        raise OutputPathError(about or folder, f"{os.fspath(folder)} is a file, not a folder")
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        reason = error.strerror or str(error)
+        if about is None or os.fspath(about) == os.fspath(folder):
+            raise OutputPathError(folder, f"cannot create this folder: {reason}") from None
+        raise OutputPathError(about, f"cannot create its folder {os.fspath(folder)}: {reason}") from None
     return target
 
 

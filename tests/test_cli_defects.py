@@ -46,24 +46,24 @@ def test_every_make_target_runs_a_file_that_exists() -> None:
     ("pic.txt", "must end in .png"),
     ("pic", "must end in .png"),
     ("/proc/x.png", "cannot write"),
-    ("/no-such-folder-here/x.png", "does not exist"),
+    ("/proc/no-such-folder/x.png", "cannot create its folder /proc/no-such-folder"),
 ])
 def test_show_png_refuses_or_names_the_path_in_one_line(name, message, capsys) -> None:
     assert main(["maze", "show", HEADLINE, "--png", name]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and name in err[0] and message in err[0]
-    assert not Path("/no-such-folder-here").exists()
 
 
-def test_show_png_writes_exactly_the_path_and_its_folder_only_inside_cwd(tmp_path, monkeypatch,
-                                                                         capsys) -> None:
-    monkeypatch.chdir(tmp_path)
+def test_show_png_writes_exactly_the_path_and_creates_its_folders_anywhere(tmp_path, monkeypatch,
+                                                                           capsys) -> None:
+    (tmp_path / "here").mkdir()
+    monkeypatch.chdir(tmp_path / "here")
     assert main(["maze", "show", HEADLINE, "--png", "sub/dir/pic.png"]) == 0
-    assert (tmp_path / "sub" / "dir" / "pic.png").is_file()
+    assert (tmp_path / "here" / "sub" / "dir" / "pic.png").is_file()
     assert capsys.readouterr().out.strip() == "wrote sub/dir/pic.png"
-    outside = tmp_path.parent / f"{tmp_path.name}-other" / "m.txt"
-    assert main(["maze", "generate", "-o", str(outside)]) == 2
-    assert not outside.parent.exists()
+    # a folder outside the current one is created too, as every tool a user knows does
+    assert main(["maze", "generate", "-o", "../elsewhere/deep/m.txt"]) == 0
+    assert (tmp_path / "elsewhere" / "deep" / "m.txt").is_file()
 
 
 def test_compare_json_has_no_nan_and_names_the_reason(tmp_path, capsys) -> None:

@@ -10,8 +10,8 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from micromouse.options import (add_json_argument, add_port_arguments, add_profile_argument,
-                                add_timing_argument)
+from micromouse.options import (add_json_argument, add_number_argument, add_port_arguments,
+                                add_profile_argument, add_timing_argument, number)
 
 
 def add_program_arguments(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
@@ -39,8 +39,8 @@ def add_board_arguments(parser: argparse.ArgumentParser) -> None:
                         help="root folder of the telemetry logs (default: timing_data)")
     parser.add_argument("--run-id", metavar="ID", help="telemetry file name (default: UTC time + random)")
     parser.add_argument("--no-log", action="store_true", help="do not write a telemetry log")
-    parser.add_argument("--reconnect-timeout", type=float, default=5.0, metavar="S",
-                        help="how long to wait for a lost port to come back (default: 5)")
+    add_number_argument(parser, "--reconnect-timeout", kind=number(0, 3600), default=5.0, metavar="S",
+                        help="how long to wait for a lost port to come back")
     add_json_argument(parser)
 
 

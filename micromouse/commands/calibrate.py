@@ -20,7 +20,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from micromouse.options import add_json_argument, add_port_arguments, plain
+from micromouse.options import (add_json_argument, add_number_argument, add_port_arguments,
+                                integer, plain)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,10 +50,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--area", metavar="WxH", default=None,
                         help="--collect: the open area the mouse starts in, at its south-west "
                              "cell facing north (default: the emu:// maze, else 16x16)")
-    parser.add_argument("--repeats", type=int, default=1, metavar="N",
-                        help="--collect: rounds of every trial (default: 1)")
-    parser.add_argument("--seed", type=int, default=1, metavar="N",
-                        help="--collect: order of the trials (default: 1)")
+    add_number_argument(parser, "--repeats", kind=integer(1, 100), default=1, metavar="N",
+                        help="--collect: rounds of every trial")
+    add_number_argument(parser, "--seed", kind=integer(0), default=1, metavar="N",
+                        help="--collect: order of the trials")
     parser.add_argument("--telemetry-dir", metavar="DIR", default="timing_data",
                         help="--collect: root folder of the telemetry logs (default: timing_data)")
     parser.add_argument("--run-id", metavar="ID", help="--collect: telemetry file name (default: UTC time + random)")

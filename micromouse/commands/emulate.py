@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import add_json_argument, plain
+from micromouse.options import BAUD, add_json_argument, add_number_argument, integer, number, plain
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,22 +21,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("maze", metavar="MAZE", help="maze file the emulated mouse drives in")
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal (prints its path)")
-    where.add_argument("--tcp", type=int, metavar="PORT", help="serve on 127.0.0.1:PORT (0: any free port)")
+    add_number_argument(where, "--tcp", kind=integer(0, 65535), metavar="PORT",
+                        help="serve on 127.0.0.1:PORT (0: any free port)")
     parser.add_argument("--link", metavar="PATH", help="with --pty: also make PATH a symlink to the pty")
     parser.add_argument("--truth", metavar="FILE", help="hidden motion model TOML (default, fast, or a file)")
-    parser.add_argument("--baud", type=int, default=115200, metavar="RATE", help="UART rate (default: 115200)")
-    parser.add_argument("--seed", type=int, default=1, help="seeds faults, resets and motion noise (default: 1)")
-    parser.add_argument("--faults", type=float, default=0.0, metavar="RATE",
-                        help="byte error rate on both wires, 0..1 (default: 0)")
-    parser.add_argument("--resets", type=float, default=0.0, metavar="S",
-                        help="mean seconds between random warm resets (default: 0, none)")
-    parser.add_argument("--rx-rate", type=float, default=None, metavar="BYTES_PER_S",
+    add_number_argument(parser, "--baud", kind=BAUD, default=115200, metavar="RATE", help="UART rate")
+    add_number_argument(parser, "--seed", kind=integer(0), default=1,
+                        help="seeds faults, resets and motion noise")
+    add_number_argument(parser, "--faults", kind=number(0, 1), default=0.0, metavar="RATE",
+                        help="byte error rate on both wires")
+    add_number_argument(parser, "--resets", kind=number(0), default=0.0, metavar="S",
+                        help="mean seconds between random warm resets (0: none)")
+    add_number_argument(parser, "--rx-rate", kind=number(1), default=None, metavar="BYTES_PER_S",
                         help="how fast the board drains its RX ring (default: twice the line rate)")
-    parser.add_argument("--program-capacity", type=int, default=4096, metavar="BYTES",
-                        help="bytes the program store holds (default: 4096)")
+    add_number_argument(parser, "--program-capacity", kind=integer(16, 1 << 20), default=4096,
+                        metavar="BYTES", help="bytes the program store holds")
     parser.add_argument("--no-telemetry", action="store_true",
                         help="send no telemetry (the downlink then carries only acks and status)")
-    parser.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds")
+    add_number_argument(parser, "--seconds", kind=number(0, 1e6), default=None, metavar="S",
+                        help="stop after S seconds (default: until Ctrl-C)")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 

@@ -23,7 +23,8 @@ import sys
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
+from micromouse.options import (add_json_argument, add_number_argument, add_profile_argument,
+                                add_timing_argument, integer, plain)
 
 if TYPE_CHECKING:
     from planner.maze import Maze
@@ -40,9 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("mazes", metavar="MAZE", nargs="+", help="maze files")
     add_timing_argument(parser, purpose="default: the policy's own (classic for reference agents)")
     add_profile_argument(parser, purpose="only pivot is supported by the sim")
-    parser.add_argument("--max-steps", type=int, default=1024, metavar="N",
-                        help="commands before an episode is cut off (default: 1024)")
-    parser.add_argument("--iterations", type=int, metavar="N",
+    add_number_argument(parser, "--max-steps", kind=integer(1, 1_000_000), default=1024, metavar="N",
+                        help="commands before an episode is cut off")
+    add_number_argument(parser, "--iterations", kind=integer(1, 10_000), metavar="N",
                         help="value-iteration backups of a network policy (default: its own)")
     parser.add_argument("--png", metavar="FILE", help="draw the first maze's routes to this .png")
     add_json_argument(parser)

@@ -24,8 +24,8 @@ import argparse
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
-from micromouse.options import (PROFILES, add_json_argument, add_port_arguments, add_timing_argument,
-                                plain)
+from micromouse.options import (PROFILES, add_json_argument, add_number_argument,
+                                add_port_arguments, add_timing_argument, integer, plain)
 
 if TYPE_CHECKING:
     from planner.explore import ExploreConfig, ExploreResult, Strategy
@@ -68,7 +68,7 @@ def add_search_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sensors", default="front,left,right", metavar="SIDES",
                         help="walls sensed on entering a cell, relative to the heading: any of "
                              "front, left, right, back (default: front,left,right)")
-    parser.add_argument("--max-steps", type=int, default=None, metavar="N",
+    add_number_argument(parser, "--max-steps", kind=integer(1, 10_000_000), default=None, metavar="N",
                         help="give up after N cell steps (default: 10 per cell of the maze)")
     parser.add_argument("--policy", metavar="NAME|FILE", default="search",
                         help="rl only: a shipped search policy name or a checkpoint (default: search)")

@@ -22,7 +22,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
+from micromouse.options import (add_json_argument, add_number_argument, add_profile_argument,
+                                add_timing_argument, integer, plain)
 
 BUNDLED_MAZE = Path(__file__).resolve().parents[2] / "mazes" / "headline.txt"
 OPEN_AREA = Path(__file__).resolve().parents[2] / "mazes" / "open16.txt"
@@ -40,16 +41,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(firmware_bridge/truth/*.toml) (default: default)")
     parser.add_argument("--area", metavar="FILE", default=str(OPEN_AREA),
                         help="open area for the calibration run (default: mazes/open16.txt)")
-    parser.add_argument("--repeats", type=int, default=1, metavar="N",
-                        help="rounds of the calibration run plan (default: 1)")
-    parser.add_argument("--seed", type=int, default=1, metavar="N",
-                        help="seeds the emulator's noise and the trial order (default: 1)")
+    add_number_argument(parser, "--repeats", kind=integer(1, 100), default=1, metavar="N",
+                        help="rounds of the calibration run plan")
+    add_number_argument(parser, "--seed", kind=integer(0), default=1, metavar="N",
+                        help="seeds the emulator's noise and the trial order")
     parser.add_argument("--out", metavar="DIR", default="out/loop",
                         help="folder for telemetry, the fitted model and pictures (default: out/loop)")
     parser.add_argument("--rl", action="store_true",
                         help="also train an RL policy on the maze with the fitted model and run its route")
-    parser.add_argument("--rl-updates", type=int, default=20, metavar="N",
-                        help="PPO updates of the --rl training (default: 20, well under a minute)")
+    add_number_argument(parser, "--rl-updates", kind=integer(1, 100_000), default=20, metavar="N",
+                        help="PPO updates of the --rl training (20 take well under a minute)")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 

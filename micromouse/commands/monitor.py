@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import plain
+from micromouse.options import add_number_argument, number, plain
 from micromouse.commands._board import add_board_arguments
 
 
@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("monitor", help="print telemetry from the mouse as it arrives",
                             description=plain(__doc__))
     add_board_arguments(parser)
-    parser.add_argument("--seconds", type=float, default=None, metavar="S",
+    add_number_argument(parser, "--seconds", kind=number(0, 1e6), default=None, metavar="S",
                         help="stop after S seconds of link time (default: until Ctrl-C)")
     parser.set_defaults(func=run)
 

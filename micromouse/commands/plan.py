@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
+from micromouse.options import (add_json_argument, add_number_argument, add_profile_argument,
+                                add_timing_argument, number, plain)
 from planner.plan import PLANNERS
 
 
@@ -23,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_timing_argument(parser, purpose="fills time_s; fastest defaults to stuart")
     add_profile_argument(parser, purpose="with bfs or dijkstra and --timing, their route is "
                                          "run as fast as it allows (default: pivot)")
-    parser.add_argument("--turn-cost", type=float, default=None, metavar="CELLS",
+    add_number_argument(parser, "--turn-cost", kind=number(0, 1000), default=None, metavar="CELLS",
                         help="dijkstra only: cost of a quarter turn, in cell moves (default: 1)")
     parser.add_argument("--policy", metavar="NAME|FILE", default=None,
                         help="rl only: a shipped policy name or a checkpoint (default: general)")

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from micromouse.options import plain
+from micromouse.options import add_number_argument, number, plain
 from micromouse.commands._board import add_board_arguments, add_program_arguments
 
 
@@ -14,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("run", help="run the program stored on the mouse", description=plain(__doc__))
     add_program_arguments(parser, required=False)
     add_board_arguments(parser)
-    parser.add_argument("--timeout", type=float, default=None, metavar="S",
+    add_number_argument(parser, "--timeout", kind=number(0, 1e6), default=None, metavar="S",
                         help="give up after S seconds of link time (default: wait for the end)")
     parser.set_defaults(func=run)
 

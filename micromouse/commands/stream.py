@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from micromouse.options import plain
+from micromouse.options import add_number_argument, integer, plain
 from micromouse.commands._board import add_board_arguments, add_program_arguments
 
 
@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                             description=plain(__doc__))
     add_program_arguments(parser)
     add_board_arguments(parser)
-    parser.add_argument("--from", dest="first", type=int, default=0, metavar="N",
+    add_number_argument(parser, "--from", dest="first", kind=integer(0), default=0, metavar="N",
                         help="start a new stream at command N (the board counts from 0 again)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the unfinished stream to this robot where the board says it is "

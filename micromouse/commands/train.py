@@ -16,7 +16,8 @@ import dataclasses
 import sys
 
 from micromouse.exit_codes import EXIT_OK
-from micromouse.options import add_json_argument, add_profile_argument, add_timing_argument, plain
+from micromouse.options import (add_json_argument, add_number_argument, add_profile_argument,
+                                add_timing_argument, integer, number, plain)
 
 _SHARED = {"timing", "profile", "reproduce", "tensorboard"}
 
@@ -54,6 +55,24 @@ _HELP = {
 }
 
 
+#: the range of every numeric training option (a value outside is refused before training)
+_RANGES = {
+    "seed": integer(0), "eval_seed": integer(0), "disagree_share": number(0, 1),
+    "timing_spread": number(0, 0.9), "total_steps": integer(1), "num_envs": integer(1, 65536),
+    "num_steps": integer(1, 65536), "max_steps": integer(1, 1_000_000),
+    "learning_rate": number(1e-9, 10), "gamma": number(0, 1), "gae_lambda": number(0, 1),
+    "update_epochs": integer(1, 1000), "minibatch_mazes": integer(1, 65536),
+    "clip_coef": number(0, 10), "ent_coef": number(0, 10), "vf_coef": number(0, 100),
+    "max_grad_norm": number(0, 1e6), "hidden": integer(1, 65536),
+    "num_minibatches": integer(1, 65536), "iterations": integer(1, 10_000),
+    "grad_iterations": integer(1, 10_000), "goal_reward": number(-1e6, 1e6),
+    "time_weight": number(0, 1e6), "turn_cost": number(0, 1e6), "progress_weight": number(0, 1e6),
+    "stall": number(0, 1e6), "wrong_way": number(0, 1e6), "eval_every": integer(1, 1_000_000),
+    "patience": integer(0), "threads": integer(1, 256), "max_minutes": number(0),
+    "max_updates": integer(0),
+}
+
+
 def _ppo_fields() -> list[dataclasses.Field]:
     # planner.rl.ppo imports torch only inside train(): its Args is light.
     from planner.rl.ppo import Args
@@ -76,10 +95,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         if kind is bool:
             parser.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes"), default=f.default,
                                 metavar="BOOL", help=f"{_HELP.get(f.name, f.name)} (default: {f.default})")
+        elif kind in (int, float):
+            add_number_argument(parser, flag, kind=_RANGES[f.name], default=f.default,
+                                metavar="N" if kind is int else "X", help=_HELP.get(f.name, f.name))
         else:
-            metavar = {int: "N", float: "X"}.get(kind, "TEXT")
             choices = ("vin", "mlp") if f.name == "architecture" else None
-            parser.add_argument(flag, type=kind, default=f.default, metavar=metavar, choices=choices,
+            parser.add_argument(flag, default=f.default, metavar="TEXT", choices=choices,
                                 help=f"{_HELP.get(f.name, f.name)} (default: {f.default!r})")
     add_json_argument(parser)
     parser.set_defaults(func=run)
