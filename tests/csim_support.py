@@ -8,7 +8,6 @@ from __future__ import annotations
 import hashlib
 import os
 import select
-import shutil
 import signal
 import subprocess
 import time
@@ -21,6 +20,7 @@ import pytest
 from firmware_bridge.links import open_link
 from firmware_bridge.links.base import Link
 from firmware_bridge.errors import PortLost
+from requirements import need_tool
 
 ROOT = Path(__file__).resolve().parents[1]
 C_DIR = ROOT / "firmware_bridge" / "c"
@@ -31,13 +31,9 @@ _SIZES = {"program_capacity": "MM_CFG_PROGRAM_CAPACITY", "stream_capacity": "MM_
 
 
 def require(tool: str) -> str:
-    """The tool's path; skips where it is absent (fails under CI=true, which installs it)."""
-    path = shutil.which(tool)
-    if path is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{tool} is missing (scripts/ci_tools.sh installs it)")
-        pytest.skip(f"{tool} not installed")
-    return path
+    """The tool's path; skips where it is absent (fails under CI=true, where scripts/c_tools.sh
+    installs it)."""
+    return need_tool(tool)
 
 
 def make(target: str, *, config: str = "", build: str = "build", timeout: float = 240.0,

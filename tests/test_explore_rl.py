@@ -5,8 +5,9 @@ import json
 
 import numpy as np
 import pytest
+from requirements import need_module
 
-torch = pytest.importorskip("torch")
+torch = need_module("torch")
 torch.set_num_threads(1)
 
 from micromouse.cli import main  # noqa: E402

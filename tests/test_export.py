@@ -8,9 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from requirements import need_module
 
-pytest.importorskip("onnxruntime")
-pytest.importorskip("onnxscript")
+need_module("onnx")
+need_module("onnxruntime")
+need_module("onnxscript")
 import torch  # noqa: E402
 
 from export.errors import ExportError, MazeMismatchError  # noqa: E402

@@ -3,7 +3,6 @@ its integer-only int8 network run on recorded states, against Python."""
 
 from __future__ import annotations
 
-import shutil
 import struct
 import subprocess
 from pathlib import Path
@@ -14,11 +13,11 @@ import pytest
 import torch
 
 from export_policies import generated, seeded_policy
+from requirements import need_tool
 
 torch.set_num_threads(1)
 HERE = Path(__file__).parent / "c"
-GCC = shutil.which("gcc")
-pytestmark = pytest.mark.skipif(GCC is None, reason="gcc not installed")
+GCC = need_tool("gcc")
 FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
 
 

@@ -26,6 +26,7 @@ from planner.maze import Heading, Maze, WallState
 from planner.profiles import PROFILES, get_profile
 from planner.search import bfs
 from planner.timing import MotionContext, load_timing, try_duration
+from requirements import need_module, unavailable
 from strategies import mazes
 
 PRESETS = ("stuart", "kerikun-halfsize", "classic")
@@ -330,7 +331,6 @@ def test_planner_equals_brute_force(preset, profile, maze):
 @pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("profile", tuple(PROFILES))
 def test_planner_equals_brute_force_on_each_maze_kind(kind, preset, profile):
-    pytest.importorskip("planner.generate")
     for seed in range(3):
         try:
             maze = _generated_maze(kind, 4, seed)
@@ -523,8 +523,9 @@ def test_compiled_search_equals_the_scipy_graph(preset, profile, maze):
     where numba is missing) find the same least time, or both no route."""
     from planner import fastest
 
+    need_module("numba")
     if not fastest._use_kernel():
-        pytest.skip("numba is not installed")
+        unavailable("the planner's compiled kernel is off (MICROMOUSE_PLANNER=scipy, or no writable numba cache)")
     model = load_timing(preset)
     try:
         expected = _scipy_plan(maze, model, profile)

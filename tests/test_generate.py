@@ -215,8 +215,7 @@ def test_contest_partial_braid_removes_the_fraction(width: int, height: int, see
 
 
 def test_contest_mazes_pass_maze_check() -> None:
-    check = pytest.importorskip("planner.check")
-    formats = pytest.importorskip("planner.formats")
+    from planner import check, formats
     for kind in MAZE_KINDS:
         maze = generate(kind, 16, 16, seed=11, contest=True)
         problems = check.check_maze(formats.ParsedMaze(maze, "text"))
@@ -308,14 +307,13 @@ def _main(argv: list[str]) -> int:
 
 
 def test_cli_prints_text_without_output(capsys: pytest.CaptureFixture[str]) -> None:
-    pytest.importorskip("planner.formats")
     assert _main(["maze", "generate", "--kind", "perfect", "--size", "4x4", "--seed", "2"]) == 0
     out = capsys.readouterr().out
     assert len(out.strip().splitlines()) == 9
 
 
 def test_cli_writes_file_and_json(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
-    formats = pytest.importorskip("planner.formats")
+    from planner import formats
     path = tmp_path / "m.maz"
     code = _main(["maze", "generate", "--kind", "braid", "--size", "16x16", "--seed", "5",
                   "--contest", "-o", str(path), "--json"])

@@ -22,6 +22,8 @@ import pytest
 from planner.errors import NoRouteError
 from planner.fastest import plan_fastest, time_program
 from planner.timing import load_timing, replace_params
+from requirements import need_module, unavailable
+from shared_corpus import corpus_path
 
 REFERENCE_MS = {
     "16MM2012CX": 10136, "16MM2013CX": 13552, "16MM2015CX": 12486, "16MM2017CX": 16222,
@@ -149,10 +151,7 @@ def library_cost(maze, rounded: bool = True) -> float | None:
 
 @pytest.fixture(scope="module")
 def kerikun_dir(corpus):
-    folder = corpus / "kerikun11-micromouse-maze-data" / "data"
-    if not folder.is_dir():
-        pytest.skip(f"{folder} not found")
-    return folder
+    return corpus_path(corpus / "kerikun11-micromouse-maze-data" / "data")
 
 
 @pytest.mark.parametrize("name", sorted(REFERENCE_MS))
@@ -229,9 +228,7 @@ def test_no_v90_bounce_beats_the_library_model(corpus):
     the library model's optimum (7254 against 7270 ms)."""
     from planner.formats import load_maze
 
-    path = corpus / "micromouseonline-mazefiles" / "classic" / "japan13.txt"
-    if not path.is_file():
-        pytest.skip(f"{path} not found")
+    path = corpus_path(corpus / "micromouseonline-mazefiles" / "classic") / "japan13.txt"
     assert _assert_library_optimum(load_maze(path), path.stem) == 7270.0
 
 
@@ -242,8 +239,9 @@ def test_compiled_and_scipy_searches_agree_on_every_kerikun_maze(kerikun_dir, pr
     from planner.formats import load_maze
     from planner.profiles import get_profile
 
+    need_module("numba")
     if not fastest._use_kernel():
-        pytest.skip("numba is not installed")
+        unavailable("the planner's compiled kernel is off (MICROMOUSE_PLANNER=scipy, or no writable numba cache)")
     model = load_timing(preset)
     for path in sorted(kerikun_dir.glob("*.maze")):
         maze = load_maze(path).known()

@@ -19,6 +19,7 @@ from planner.fastest import plan_fastest, trace
 from planner.generate import generate
 from planner.maze import Heading, Maze, WallState
 from planner.timing import load_timing
+from requirements import need_module
 
 ROOT = Path(__file__).resolve().parents[1]
 CLASSIC = load_timing("classic")
@@ -94,7 +95,7 @@ def test_client_searches_proves_returns_and_makes_the_fast_run(strategy):
     truth = maze8()
     fake = FakeMms(truth)
     if strategy == "rl":
-        pytest.importorskip("torch")
+        need_module("torch")
         from planner.explore.learned import LearnedSearch
 
         chosen = LearnedSearch.load("search")

@@ -23,10 +23,11 @@ from planner.rl.sim import N_TURNS, BatchSim, MazePool, MazeTables, RewardConfig
 from planner.rl.tabular import solve
 from planner.search import bfs
 from planner.timing import load_timing
+from requirements import need_module
 
 ROOT = Path(__file__).resolve().parents[1]
 CLASSIC = load_timing("classic")
-torch = pytest.importorskip("torch")
+torch = need_module("torch")
 torch.set_num_threads(1)
 
 
@@ -174,7 +175,7 @@ def test_observation_layout_is_contiguous_and_holds_no_time_to_go():
 # --------------------------------------------------------------------------- gymnasium
 
 def test_gymnasium_env_passes_check_env():
-    pytest.importorskip("gymnasium")
+    need_module("gymnasium")
     from gymnasium.utils.env_checker import check_env
     from planner.rl.gym_env import MazeEnv
     env = MazeEnv(small_mazes(3, 6), max_steps=20)

@@ -4,13 +4,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+from requirements import need_module
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_mypy_finds_no_errors():
-    pytest.importorskip("mypy")
+    need_module("mypy")
     done = subprocess.run([sys.executable, "-m", "mypy", "--cache-dir", str(ROOT / ".mypy_cache")],
                           cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr

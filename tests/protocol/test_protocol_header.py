@@ -1,14 +1,12 @@
 """The generated C header: not stale, compiles under strict C99, and agrees with the Python codec
 byte for byte (a C program built from the header encodes the spec's worked example)."""
 
-import shutil
 import subprocess
-
-import pytest
 
 from protocol import gen_header, messages
 from protocol.definitions import DEFINITIONS, VERSION
 from protocol.frames import Frame, encode_frame
+from requirements import need_tool
 
 C_PROGRAM = r"""
 #include <stdio.h>
@@ -72,12 +70,12 @@ def test_check_flags_a_stale_header(tmp_path):
     assert gen_header.main(["--check", "--output", str(stale)]) == 1
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 def test_header_compiles_strict_c99_and_agrees_with_python(tmp_path):
+    gcc = need_tool("gcc")
     source = tmp_path / "check.c"
     source.write_text(C_PROGRAM)
     exe = tmp_path / "check"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
+    subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
                     f"-I{gen_header.HEADER_PATH.parent}", str(source), "-o", str(exe)],
                    check=True, capture_output=True, text=True)
     lines = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.splitlines()
