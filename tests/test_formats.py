@@ -295,13 +295,73 @@ def test_fifo_is_refused_without_blocking(tmp_path) -> None:
         read_maze_file(fifo)
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root reads anything")
+def _read_as_nobody(paths: list[str]) -> list[str]:
+    """read_maze_file on each path in a forked child that runs as ``nobody``: "ok" or the error
+    message, per path. Forked, not a new interpreter: the venv's python may live where nobody
+    cannot reach (here /root/.pyenv, under a 0700 /root), and the child needs nothing but the
+    files (and modules already imported: read one file first, as root)."""
+    import json
+    import pwd
+    try:
+        user = pwd.getpwnam("nobody")
+        uid, gid = user.pw_uid, user.pw_gid
+    except KeyError:
+        uid = gid = 65534
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:                                     # the child: drop root, read, report, leave
+        try:
+            os.close(read_end)
+            os.setgroups([])
+            os.setgid(gid)
+            os.setuid(uid)
+            results = []
+            for path in paths:
+                try:
+                    read_maze_file(path)
+                    results.append("ok")
+                except MazeFileError as error:
+                    results.append(str(error))
+            report = json.dumps(results)
+        except BaseException as error:              # anything else is reported, never raised here
+            report = json.dumps([f"{type(error).__name__}: {error}"])
+        finally:
+            try:
+                os.write(write_end, report.encode())
+            finally:
+                os._exit(0)
+    os.close(write_end)
+    with os.fdopen(read_end, "rb") as pipe:
+        data = pipe.read()
+    os.waitpid(pid, 0)
+    return json.loads(data)
+
+
 def test_unreadable_file(tmp_path) -> None:
-    path = tmp_path / "secret.txt"
-    path.write_text(SMALL)
-    path.chmod(0)
-    with pytest.raises(MazeFileError, match="permission denied"):
-        read_maze_file(path)
+    if not (hasattr(os, "geteuid") and os.geteuid() == 0):
+        path = tmp_path / "secret.txt"
+        path.write_text(SMALL)
+        path.chmod(0)
+        with pytest.raises(MazeFileError, match="permission denied") as info:
+            read_maze_file(path)
+        assert str(info.value) == f"{path}: permission denied"
+        return
+    # root reads anything: read as nobody, in a folder nobody can enter (tmp_path's parents are
+    # 0700), beside a readable file that shows the refusal is the file's mode and nothing else
+    import shutil
+    import tempfile
+    folder = tempfile.mkdtemp(prefix="unreadable-")
+    try:
+        os.chmod(folder, 0o755)
+        readable, secret = os.path.join(folder, "open.txt"), os.path.join(folder, "secret.txt")
+        for path, mode in ((readable, 0o644), (secret, 0o600)):
+            with open(path, "w") as file:
+                file.write(SMALL)
+            os.chmod(path, mode)
+        read_maze_file(readable)      # as root first: loads what a read imports lazily (the codec)
+        assert _read_as_nobody([readable, secret]) == ["ok", f"{secret}: permission denied"]
+    finally:
+        shutil.rmtree(folder)
 
 
 def test_parse_without_path_names_a_placeholder() -> None:
