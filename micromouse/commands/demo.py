@@ -32,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json
     from micromouse.render import write_png
+    from micromouse.render_route import outcome_line
     from planner.check import check_maze
     from micromouse.inputs import about_maze, read_maze
     from micromouse.output import output_path
@@ -47,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         shortest = plan(maze, "bfs", timing=args.timing, profile=args.profile)
         fastest = plan(maze, "fastest", timing=args.timing, profile=args.profile)
     ratio = fastest.time_s / shortest.time_s if fastest.time_s and shortest.time_s else None
-    routes = [(o.summary, o.route) for o in (shortest, fastest)]
+    routes = [outcome_line(o) for o in (shortest, fastest)]
     write_png(maze, args.png, routes, title=f"{Path(args.maze).name}: timing {args.timing}")
     if args.json:
         print_json({"maze": args.maze, "problems": [p.to_json() for p in problems],

@@ -108,12 +108,14 @@ def run(args: argparse.Namespace) -> int:
     from planner.rl.evaluate import summarise
     summary = summarise(rows)
     if args.png:
-        _picture(args.png, mazes[0], rows[0], model, profile)
+        _picture(args.png, mazes[0], rows[0], model, profile, policy=args.policy, timing=timing)
     if args.json:
         print_json({"policy": args.policy, "timing": timing, "profile": profile, "mazes": rows,
                     "summary": summary, "errors": errors})
     else:
         _table(args.policy, timing, profile, rows, summary)
+        if args.png:
+            print(f"wrote {args.png}")
     if errors:
         return EXIT_USER_ERROR
     return EXIT_OK if all(r["success"] for r in rows) else EXIT_PROBLEMS
@@ -138,13 +140,33 @@ def _table(policy: str, timing: str, profile: str, rows: list[dict], s: dict) ->
           f"gap closed {pct(s['gap_closed'])}, within 1% {pct(s['within_1pct'])}")
 
 
-def _picture(path: str, maze: "Maze", row: dict, model: "TimingModel", profile: str) -> None:
+def _picture(path: str, maze: "Maze", row: dict, model: "TimingModel", profile: str, *,
+             policy: str, timing: str) -> None:
+    """The first maze with the policy's, the fastest and the BFS routes, each as its program
+    runs, its time in the legend; titled with the maze and the policy."""
     from micromouse.render import write_png
+    from micromouse.render_route import RouteLine, route_line
+    from planner.commands import parse_program
+    from planner.errors import NoRouteError
     from planner.fastest import fastest_on_route, plan_fastest
     from planner.route import Route
     from planner.search import bfs
 
-    routes = [("policy", Route(tuple(tuple(c) for c in row["route"]), maze.start_heading)),
-              ("fastest", plan_fastest(maze, model, profile).route),
-              ("bfs", fastest_on_route(maze, bfs(maze), model, profile).route)]
-    write_png(maze, path, routes, title=os.path.basename(path))
+    def seconds(value: float | None) -> str:
+        return "no route" if value is None else f"{value:.2f} s"
+
+    routes: list[RouteLine] = []
+    if row.get("route"):
+        ran = Route(tuple(tuple(c) for c in row["route"]), maze.start_heading)
+        result = seconds(row.get("time_s")) if row.get("success") else "failed"
+        routes.append(route_line(f"policy {policy}: {result}", "policy", ran,
+                                 parse_program(row.get("program") or "")))
+    try:
+        best = plan_fastest(maze, model, profile)
+        routes.append(route_line(f"fastest: {seconds(best.time_s)}", "fastest", best.route, best.program))
+        shortest = fastest_on_route(maze, bfs(maze), model, profile)
+        routes.append(route_line(f"bfs: {seconds(shortest.time_s)}", "bfs", shortest.route, shortest.program))
+    except NoRouteError:
+        pass
+    title = f"{os.path.basename(row['maze'])}: policy {policy} ({timing}, {profile})"
+    write_png(maze, path, routes, title=title)

@@ -153,15 +153,9 @@ def _print(result: "ExploreResult", args: argparse.Namespace, truth: "Maze") -> 
 
 
 def _draw(result: "ExploreResult", path: str, title: str) -> None:
-    from micromouse.render import write_png
-    from planner.route import Route
+    from micromouse.render import write_explore_png
 
-    state = result.state
-    routes = [(f"search path: {state.steps} steps, {result.cells_visited} cells",
-               Route(state.path, state.known.start_heading))]
-    if result.fast_run is not None:
-        routes.append((f"fast run: {result.fast_run.time_s:.2f} s", result.fast_run.route))
-    write_png(state.known, path, routes, title=title)
+    write_explore_png(result, path, title=title)
 
 
 def run_over_link(args: argparse.Namespace) -> int:

@@ -83,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import about_maze, read_maze
     from micromouse.output import output_path, print_json, progress, write_failed
     from micromouse.render import write_png
+    from micromouse.render_route import outcome_line
     from planner.calibrate import CalibrationError, calibrate, calibrated_description, effects_comment, read_runs
     from planner.commands import format_program
     from planner.formats import load_maze
@@ -173,8 +174,8 @@ def run(args: argparse.Namespace) -> int:
     write_calibration_png(calibration, out / "calibration.png",
                           title=f"calibration from {args.timing} against truth {Path(truth.path).stem}")
     write_loop_png(rows, out / "loop.png", title=f"{Path(args.maze).name}: route times before and after calibration")
-    write_png(maze, out / "routes.png", [(f"{r['stage']} {r['planner']}: {r['predicted_s']:.2f} s predicted, "
-                                          f"{r['measured_s']:.2f} s measured", o.route)
+    write_png(maze, out / "routes.png", [outcome_line(o, f"{r['stage']} {r['planner']}: {r['predicted_s']:.2f} s "
+                                                      f"predicted, {r['measured_s']:.2f} s measured")
                                          for r, (o, _) in zip(rows, before + after)],
               title=f"{Path(args.maze).name}: nominal ({args.timing}) and calibrated routes")
     truth_values = truth_parameters(truth)

@@ -169,21 +169,10 @@ def _curve(history: list[dict], out: str) -> str:
     """The learning-curve PNG (success, time ratio, entropy, value loss against steps)."""
     if not history:
         return ""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from pathlib import Path
 
-    steps = [r["step"] for r in history]
-    fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
-    for ax, key, label in zip(axes, ("eval_success_rate", "eval_median_ratio_fastest", "entropy", "value_loss"),
-                              ("eval success", "median time / fastest", "entropy", "value loss")):
-        ax.plot(steps, [float("nan") if r[key] is None else r[key] for r in history])
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("steps")
-    fig.tight_layout()
+    from micromouse.render import write_curve_png
+
     path = Path(out) / "curve.png"
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    write_curve_png(history, path)
     return str(path)

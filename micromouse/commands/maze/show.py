@@ -31,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import about_maze, load_maze
     from micromouse.output import output_path
     from micromouse.render import render_text, write_png
+    from micromouse.render_route import outcome_line
     from planner.errors import PlanOptionError
     from planner.plan import plan
 
@@ -49,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     with about_maze(args.maze):
         outcomes = [plan(maze, name, timing=timing, profile=args.profile) for name in planners]
     if args.png:
-        write_png(maze, args.png, [(o.summary, o.route) for o in outcomes], title=args.maze)
+        write_png(maze, args.png, [outcome_line(o) for o in outcomes], title=args.maze)
         print(f"wrote {args.png}")
         return 0
     print(render_text(maze, outcomes[0].route if outcomes else None))
