@@ -186,7 +186,7 @@ def draw_explore(result: "ExploreResult", title: str | None = None) -> "Figure":
     if whole is None or searched is None or until_proven is None:  # not a lattice walk: cells
         points = cell_centres(Route(state.path, maze.start_heading))
         goal_at, end_search = None, len(points) - 1
-        values = list(range(len(points)))
+        values: list[float] = [float(i) for i in range(len(points))]
         return_points: tuple[tuple[float, float], ...] = ()
     else:
         goal_at, end_search = len(searched.points) - 1, len(until_proven.points) - 1
@@ -252,8 +252,8 @@ def draw_curve(history: Sequence[dict[str, Any]]) -> "Figure":
     steps = [r["step"] for r in history]
     figure, axes = plt.subplots(len(CURVE_PANELS), 1, figsize=(7, 9), sharex=True)
     for ax, (key, label) in zip(axes, CURVE_PANELS):
-        values = [r.get(key) for r in history]
-        values = [float("nan") if v is None or not math.isfinite(v) else float(v) for v in values]
+        values = [float("nan") if r.get(key) is None or not math.isfinite(r[key]) else float(r[key])
+                  for r in history]
         ax.plot(steps, values, marker="o", markersize=5 if len(history) < 30 else 2, linewidth=1.5)
         if all(math.isnan(v) for v in values):
             ax.text(0.5, 0.5, "no value yet", transform=ax.transAxes, ha="center", va="center",
