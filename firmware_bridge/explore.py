@@ -32,7 +32,7 @@ from export.program import Program
 from firmware_bridge.errors import BridgeError, Crashed
 from planner.commands import Command
 from planner.explore.explorer import (ExploreConfig, ExploreResult, ExploreState, Phase, advance,
-                                      begin, finish, step_commands)
+                                      begin, finish, next_decision, step_commands)
 from planner.explore.sensing import initial_knowledge, sensed_walls
 from planner.explore.strategies import Decision, Pose, Strategy
 from planner.maze import Cell, Heading, Maze, WallState
@@ -91,7 +91,7 @@ def plan_batch(state: ExploreState, strategy: Strategy, config: ExploreConfig
     that make it. Empty when the strategy has no step (the run then fails)."""
     batch: list[tuple[Decision, tuple[Command, ...]]] = []
     while not state.finished and len(batch) < MAX_BATCH:
-        decision = strategy.decide(state.known, state.pose, state.targets(), state.memory)
+        decision = next_decision(state, strategy)
         if decision.heading is None:
             break
         wall = state.known.wall(state.pose.cell, decision.heading)
@@ -138,7 +138,7 @@ def search_over_link(session: Any, maze: Maze, strategy: Strategy, config: Explo
     while not state.finished:
         batch = plan_batch(state, strategy, config)
         if not batch:
-            decision = strategy.decide(state.known, state.pose, state.targets(), state.memory)
+            decision = next_decision(state, strategy)
             state = advance(state, decision, (), config)   # records the failure
             break
         base = session.host.queued_index

@@ -74,8 +74,10 @@ def add_search_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rl only: a shipped search policy name or a checkpoint (default: search)")
 
 
-def search_setup(args: argparse.Namespace) -> "tuple[Strategy, ExploreConfig]":
-    """The strategy and explorer config the search options describe."""
+def search_setup(args: argparse.Namespace, size: "tuple[int, int] | None" = None
+                 ) -> "tuple[Strategy, ExploreConfig]":
+    """The strategy and explorer config the search options describe; ``size``: the maze's
+    width and height when known, to refuse a policy that cannot run it before loading it."""
     from planner.explore import ExploreConfig, FastestSearch, FloodFill, Sensors, Strategy
     from planner.timing import load_timing
 
@@ -88,8 +90,11 @@ def search_setup(args: argparse.Namespace) -> "tuple[Strategy, ExploreConfig]":
     elif args.strategy == "fastest":
         strategy = FastestSearch(model, args.profile)
     else:
-        from planner.explore.learned import LearnedSearch
+        from planner.explore.learned import LearnedSearch, check_policy_size, search_policy_file
 
+        found = search_policy_file(args.policy)
+        if size is not None:
+            check_policy_size(found, *size)
         strategy = LearnedSearch.load(args.policy)
     return strategy, config
 
@@ -108,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
 
         raise MazeFileError("explore needs MAZE (or --port)")
     truth = load_maze(args.maze)
-    strategy, config = search_setup(args)
+    strategy, config = search_setup(args, (truth.width, truth.height))
     status = StatusLine(f"explore {args.strategy}")
     records = []
     cells = truth.width * truth.height
@@ -186,7 +191,7 @@ def run_over_link(args: argparse.Namespace) -> int:
     args.maze = maze_path
     maze = load_maze(maze_path)
     truth = load_maze(emu_maze) if emu_maze else None
-    strategy, config = search_setup(args)
+    strategy, config = search_setup(args, (maze.width, maze.height))
     recorder = None
     if not args.no_log:
         from firmware_bridge.recorder import TelemetryRecorder

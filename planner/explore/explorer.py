@@ -222,6 +222,34 @@ def advance(state: ExploreState, decision: Decision, sensed: tuple[tuple[Cell, H
     return _next_phase(state)
 
 
+def unread_proof_wall(state: ExploreState) -> Heading | None:
+    """The side of the mouse's cell with a wall the proof plan crosses that is still unknown
+    (ahead first, then right, left, back), or ``None``. With the classic sensors there is
+    never one: entering a cell reads every wall but the one crossed. A sensor set that
+    misses a side (``left,right``: the wall ahead) can leave one beside the mouse in a target
+    cell, where the strategy, already on a target, has no step to take."""
+    if state.phase != Phase.EXPLORE or state.proof is None:
+        return None
+    walls = flat_walls(state.known)
+    (x, y), heading = state.pose.cell, state.pose.heading
+    for side in (heading, heading.right, heading.left, heading.back):
+        index = wall_at(state.known.width, state.known.height, x, y, int(side))
+        if index in state.proof.walls and walls[index] == WallState.UNKNOWN:
+            return side
+    return None
+
+
+def next_decision(state: ExploreState, strategy: Strategy) -> Decision:
+    """The next step of the run: where a wall the proof plan crosses is unknown beside the
+    mouse (:func:`unread_proof_wall`), a step at it, which learns it either way (crossing
+    proves it open, a bump proves it closed); otherwise the strategy's step towards the
+    phase's targets. Every runner (a maze file, mms, the link) decides through here."""
+    side = unread_proof_wall(state)
+    if side is not None:
+        return Decision(side, None, replanned=False)
+    return strategy.decide(state.known, state.pose, state.targets(), state.memory)
+
+
 def phase_times(state: ExploreState, model: TimingModel) -> tuple[float, float, float]:
     """Seconds of the search, explore and return phases, each from rest to rest."""
     from planner.fastest import time_program
@@ -282,7 +310,7 @@ def run_steps(truth: Maze, strategy: Strategy, config: ExploreConfig, *,
     yield state, None
     while not state.finished:
         started = clock()
-        decision = strategy.decide(state.known, state.pose, state.targets(), state.memory)
+        decision = next_decision(state, strategy)
         bumped = False
         sensed: tuple[tuple[Cell, Heading, WallState], ...] = ()
         if decision.heading is not None:

@@ -45,6 +45,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from planner.errors import PlannerError
 from planner.maze import Cell, Heading, Maze, WallState
 from planner.explore.sensing import (Sensors, flat_walls, initial_knowledge, open_sides_batch,
                                      sensed_indices, wall_index)
@@ -344,13 +345,80 @@ def build_search_policy(meta: Any, iterations: int | None = None) -> Any:
                            grad_iterations=int(arch.get("grad_iterations", 4)))
 
 
+class SearchPolicyError(PlannerError, ValueError):
+    """A search policy that cannot be loaded (missing, not one, damaged), or that cannot run
+    the maze at hand; ``path`` names its file when there is one."""
+
+    def __init__(self, message: str, *, path: str | None = None) -> None:
+        super().__init__(message)
+        self.path = path
+
+
 def search_policy_path(name_or_path: str | Path) -> Path:
-    """A shipped search policy by name (``search``), or the given path (.pt or .json)."""
+    """A shipped search policy by name (``search``), or the given path: the weights file as
+    named when it exists, the ``.pt`` beside a ``.json``, else the name with ``.pt``."""
     text = str(name_or_path)
     shipped = POLICY_DIR / f"{text}.pt"
     if "/" not in text and shipped.is_file():
         return shipped
-    return Path(text).with_suffix(".pt")
+    path = Path(text)
+    if path.is_file() and path.suffix != ".json":
+        return path
+    return path.with_suffix(".pt")
+
+
+def _shipped_names() -> str:
+    return ", ".join(sorted(path.stem for path in POLICY_DIR.glob("*.pt"))) or "none"
+
+
+@dataclass(frozen=True)
+class PolicyFile:
+    """A search policy on disk, its JSON read and checked without torch: the weights file,
+    the description beside it, and the maze size it was trained on."""
+
+    path: Path
+    data: dict[str, Any]
+    width: int
+    height: int
+
+
+def search_policy_file(name_or_path: str | Path = "search") -> PolicyFile:
+    """The search policy ``name_or_path`` names (see :func:`search_policy_path`), its JSON
+    checked without torch, so a policy that cannot run a maze is refused before any heavy
+    work. Every way it can be wrong is a :class:`SearchPolicyError` naming the file."""
+    path = search_policy_path(name_or_path)
+    if not path.is_file():
+        raise SearchPolicyError(f"{name_or_path}: no shipped search policy of that name "
+                                f"(shipped: {_shipped_names()}) and no file {path}", path=str(path))
+    meta_path = path.with_suffix(".json")
+    try:
+        data = json.loads(meta_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SearchPolicyError(f"{path}: no {meta_path.name} beside it (a search policy is a state "
+                                f"dict with its JSON description, as training writes them)",
+                                path=str(path)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise SearchPolicyError(f"{meta_path}: not a policy description ({error})", path=str(meta_path)) from None
+    kind = data.get("architecture", {}).get("kind") if isinstance(data, dict) and isinstance(
+        data.get("architecture"), dict) else None
+    if kind != ARCHITECTURE:
+        raise SearchPolicyError(f"{meta_path}: not a search policy description (architecture "
+                                f"{kind!r}; a search policy's is {ARCHITECTURE!r})", path=str(meta_path))
+    try:
+        width, height = int(data["width"]), int(data["height"])
+    except (KeyError, TypeError, ValueError):
+        raise SearchPolicyError(f"{meta_path}: no maze size (width, height)", path=str(meta_path)) from None
+    return PolicyFile(path, data, width, height)
+
+
+def check_policy_size(trained: Any, width: int, height: int) -> None:
+    """Refuse a ``width x height`` maze larger than the policy (anything with ``width`` and
+    ``height``: a :class:`PolicyFile`, a loaded policy) was trained on: its straights beyond
+    those lengths were never priced. Smaller ones run (:meth:`LearnedSearch.for_size`)."""
+    if max(width, height) > max(trained.width, trained.height):
+        raise SearchPolicyError(f"the search policy was trained on {trained.width}x{trained.height} mazes; "
+                                f"it cannot run a {width}x{height} one (straights it never priced): "
+                                f"use --strategy floodfill or fastest")
 
 
 def load_search_policy(name_or_path: str | Path = "search", iterations: int | None = None) -> tuple[Any, Any]:
@@ -358,13 +426,21 @@ def load_search_policy(name_or_path: str | Path = "search", iterations: int | No
     import torch
     from planner.rl.policy import PolicyMeta
 
+    found = search_policy_file(name_or_path)
+    path = found.path
+    try:
+        meta = PolicyMeta.from_json(found.data)
+    except (KeyError, TypeError, ValueError) as error:
+        raise SearchPolicyError(f"{path.with_suffix('.json')}: not a policy description ({error})",
+                                path=str(path.with_suffix(".json"))) from None
     torch.set_num_threads(1)
-    path = search_policy_path(name_or_path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no search policy {name_or_path!r} ({path})")
-    meta = PolicyMeta.from_json(json.loads(path.with_suffix(".json").read_text(encoding="utf-8")))
     policy = build_search_policy(meta, iterations)
-    policy.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+    try:
+        policy.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+    except Exception as error:  # torch raises many kinds for a damaged or foreign file
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise SearchPolicyError(f"{path}: not the weights its {path.with_suffix('.json').name} "
+                                f"describes ({first})", path=str(path)) from None
     policy.eval()
     return policy, meta
 
@@ -390,9 +466,7 @@ class LearnedSearch:
             import torch
 
             trained = self.policy
-            if max(width, height) > max(trained.width, trained.height):
-                raise ValueError(f"the search policy was trained on {trained.width}x{trained.height} mazes; "
-                                 f"it cannot run a {width}x{height} one (straights it never priced)")
+            self.check_size(width, height)
             from planner.rl.sim import N_TURNS
 
             kmax = max(width, height, 2) - 1
@@ -405,6 +479,10 @@ class LearnedSearch:
             with torch.no_grad():
                 self._sized[(width, height)] = sized
         return self._sized[(width, height)]
+
+    def check_size(self, width: int, height: int) -> None:
+        """Refuse (:class:`SearchPolicyError`) a maze larger than the policy was trained on."""
+        check_policy_size(self.policy, width, height)
 
     @classmethod
     def load(cls, name_or_path: str | Path = "search", iterations: int | None = None) -> "LearnedSearch":

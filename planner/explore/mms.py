@@ -44,7 +44,7 @@ from planner.commands import Command, Op
 from planner.errors import InvalidMazeError, NoRouteError, PlannerError
 from planner.maze import Cell, Heading, Maze, WallState, classic_goals
 from planner.explore.explorer import (ExploreConfig, ExploreState, Phase, advance, begin,
-                                      phase_times)
+                                      next_decision, phase_times)
 from planner.explore.sensing import SIDES, apply_walls
 from planner.explore.strategies import Decision, Pose, Strategy, flood_distances
 from planner.timing import turn_kind
@@ -241,6 +241,9 @@ class MmsClient:
         self.send("clearAllText")
         self.send("clearAllColor")
         known = self.start_map()
+        check_size = getattr(self.strategy, "check_size", None)
+        if check_size is not None:   # a learned policy refuses a maze larger than it knows
+            check_size(known.width, known.height)
         start = Pose(known.start, Heading.NORTH)
         known, _ = apply_walls(known, self.sense(start))
         self.draw_walls(known, [(start.cell, h, known.wall(start.cell, h)) for h in Heading])
@@ -272,7 +275,7 @@ class MmsClient:
                 continue
             targets = state.targets()
             self.draw_distances(state.known, targets)
-            decision = self.strategy.decide(state.known, state.pose, targets, state.memory)
+            decision = next_decision(state, self.strategy)
             if decision.heading is None:
                 state = advance(state, decision, (), self.config)
                 break

@@ -36,9 +36,7 @@ class Sensors:
 
     def __post_init__(self) -> None:
         sides = frozenset(str(side).lower() for side in self.sides)
-        unknown = sorted(sides - set(SIDES))
-        if unknown:
-            raise InvalidMazeError(f"unknown sensor side {unknown[0]!r} (known: {', '.join(SIDES)})")
+        _refuse_unknown(sorted(sides))
         if not sides:
             raise InvalidMazeError("a mouse needs at least one wall sensor")
         object.__setattr__(self, "sides", sides)
@@ -46,7 +44,9 @@ class Sensors:
     @classmethod
     def parse(cls, text: str) -> "Sensors":
         """``"front,left,right"`` -> Sensors."""
-        return cls(frozenset(part.strip() for part in text.split(",") if part.strip()))
+        names = [part.strip().lower() for part in text.split(",") if part.strip()]
+        _refuse_unknown(names)  # named in the order given
+        return cls(frozenset(names))
 
     @property
     def quarter_turns(self) -> tuple[int, ...]:
@@ -56,6 +56,15 @@ class Sensors:
     @property
     def text(self) -> str:
         return ",".join(side for side in SIDES if side in self.sides)
+
+
+def _refuse_unknown(names: Iterable[str]) -> None:
+    """Refuse every name that is not a sensor side, all of them in one message."""
+    unknown = list(dict.fromkeys(name for name in names if name not in SIDES))
+    if unknown:
+        listed = ", ".join(repr(name) for name in unknown)
+        raise InvalidMazeError(f"unknown sensor side{'s' if len(unknown) > 1 else ''} {listed} "
+                               f"(the sides are {', '.join(SIDES)})")
 
 
 def wall_count(width: int, height: int) -> int:
