@@ -9,7 +9,7 @@ from planner.formats import save_maze
 from planner.generate import generate
 from planner.maze import Heading, Maze, WallState
 
-KEYS = {"strategy", "success", "search_time_s", "return_time_s", "explore_time_s",
+KEYS = {"maze", "strategy", "success", "search_time_s", "return_time_s", "explore_time_s",
         "cells_visited", "fast_run_time_s", "optimal_fast_run_time_s"}
 
 

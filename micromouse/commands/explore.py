@@ -21,9 +21,10 @@ micromouse stream.
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import TYPE_CHECKING
 
-from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
+from micromouse.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_PROBLEMS
 from micromouse.options import (PROFILES, add_json_argument, add_number_argument,
                                 add_port_arguments, add_timing_argument, integer, plain)
 
@@ -117,21 +118,31 @@ def run(args: argparse.Namespace) -> int:
     status = StatusLine(f"explore {args.strategy}")
     records = []
     cells = truth.width * truth.height
+    state = None
+    interrupted = False
     try:
         for state, record in run_steps(truth, strategy, config):
             if record is not None:
                 records.append(record)
             status.update(f"{state.phase.value:8s} {len(set(state.path))}/{cells} cells, "
                           f"{state.steps} steps")
+    except KeyboardInterrupt:
+        if state is None:   # nothing searched yet: nothing to report
+            raise
+        interrupted = True  # report the run so far, then exit 130 as every command does
     finally:
         status.close()
     result = finish(truth, strategy.name, state, tuple(records), config)
     if args.png:
         _draw(result, args.png, args.maze)
     if args.json:
-        print_json(result.as_json())
+        print_json({"maze": args.maze, **result.as_json(), **({"interrupted": True} if interrupted else {})})
     else:
-        _print(result, args, truth)
+        _print(result, args, truth, interrupted=interrupted)
+    if interrupted:
+        print(f"micromouse: interrupted after {state.steps} steps, in the {state.phase.value} phase "
+              f"(the result above is the run so far)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return EXIT_OK if result.success else EXIT_PROBLEMS
 
 
@@ -139,12 +150,14 @@ def _seconds(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f} s"
 
 
-def _print(result: "ExploreResult", args: argparse.Namespace, truth: "Maze") -> None:
+def _print(result: "ExploreResult", args: argparse.Namespace, truth: "Maze", *,
+           interrupted: bool = False) -> None:
     state = result.state
     cells = truth.width * truth.height
     print(f"{args.maze}: {truth.width}x{truth.height}, strategy {result.strategy}, timing "
           f"{args.timing}, search {args.profile}, fast run {args.fast_profile}")
-    outcome = "done" if result.success else f"failed: {state.failure}"
+    outcome = ("done" if result.success else f"interrupted in the {state.phase.value} phase"
+               if interrupted else f"failed: {state.failure}")
     print(f"  {outcome}; {result.cells_visited} of {cells} cells visited "
           f"({100 * result.cells_visited / cells:.0f}%), {state.steps} steps, "
           f"{state.replans} re-plans")

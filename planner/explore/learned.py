@@ -436,9 +436,14 @@ def load_search_policy(name_or_path: str | Path = "search", iterations: int | No
     torch.set_num_threads(1)
     policy = build_search_policy(meta, iterations)
     try:
-        policy.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
-    except Exception as error:  # torch raises many kinds for a damaged or foreign file
-        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # torch raises many kinds for a damaged or foreign file
+        raise SearchPolicyError(f"{path}: not a state dict of tensors (torch.load with "
+                                f"weights_only cannot read it)", path=str(path)) from None
+    try:
+        policy.load_state_dict(state)
+    except Exception as error:  # missing or extra keys, tensors of another shape
+        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
         raise SearchPolicyError(f"{path}: not the weights its {path.with_suffix('.json').name} "
                                 f"describes ({first})", path=str(path)) from None
     policy.eval()
