@@ -5,8 +5,10 @@ One command a line from the algorithm; a reply line for the commands that have o
 ``mazeWidth``/``mazeHeight`` a number; ``wallFront|wallRight|wallLeft|wallBack [N]`` (N half
 steps away, default 1) and ``wasReset`` ``true``/``false``; ``turnLeft|turnRight|turnLeft45|
 turnRight45|ackReset`` ``ack``; ``moveForward [N]``/``moveForwardHalf [N]`` ``ack``, or
-``crash`` if a wall stops the mouse part-way (it moves what it can first; a distance of 0
-crashes); ``getStat NAME`` a number or -1. ``setWall X Y D``, ``clearWall X Y D``,
+``crash`` if a wall stops the mouse part-way (it moves what it can first and stops at the
+last point before the wall, a cell centre on a straight; a distance of 0 crashes);
+``getStat NAME`` a number or -1, the distances in half cells *requested* (mms adds a move's
+whole distance before it moves, crash or not). ``setWall X Y D``, ``clearWall X Y D``,
 ``setColor X Y C``, ``clearColor X Y``, ``clearAllColor``, ``setText X Y TEXT``,
 ``clearText X Y``, ``clearAllText``: no reply, applied at once. An unknown or malformed
 command gets no reply at all. The mouse starts in (0, 0) facing north; walls ``n e s w``;
@@ -47,6 +49,7 @@ class FakeMms:
     texts: dict[tuple[int, int], str] = field(default_factory=dict)
     colors: dict[tuple[int, int], str] = field(default_factory=dict)
     unanswered: list[str] = field(default_factory=list)
+    cells_entered: list[tuple[int, int]] = field(default_factory=list)  # each cell centre reached, in order
     history: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -119,6 +122,10 @@ class FakeMms:
         if name == "wasReset" and not args:
             return "true" if self.reset_pending else "false"
         if name == "ackReset" and not args:
+            # As in mms: pressing reset only raises the flag; acknowledging it moves the
+            # mouse back to the start (so the algorithm never senses from the wrong cell).
+            if self.reset_pending:
+                self.x, self.y, self.d = 1, 1, 0
             self.reset_pending = False
             return "ack"
         turns = {"turnLeft": -2, "turnRight": 2, "turnLeft45": -1, "turnRight45": 1}
@@ -160,15 +167,18 @@ class FakeMms:
         if half_steps <= 0:
             self.crashes += 1
             return "crash"
+        # As the real mms: the requested distance counts before the mouse moves, so a move
+        # that crashes part-way still adds all of it (the statistic cannot locate a crash).
+        self.distance += half_steps
         dx, dy = LATTICE[self.d]
         for _ in range(half_steps):
             if not self.passable(self.x + dx, self.y + dy):
                 self.crashes += 1
                 return "crash"
             self.x, self.y = self.x + dx, self.y + dy
-            self.distance += 1
+            if self.x % 2 and self.y % 2:
+                self.cells_entered.append(((self.x - 1) // 2, (self.y - 1) // 2))
         if self.reset_after_moves is not None and self.moves >= self.reset_after_moves:
             self.reset_after_moves = None
             self.reset_pending = True
-            self.x, self.y, self.d = 1, 1, 0
         return "ack"

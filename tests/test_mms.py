@@ -68,7 +68,8 @@ def test_fake_moves_what_it_can_before_a_crash():
     maze = Maze.empty(1, 4).with_walls([((0, 2), Heading.NORTH, WallState.WALL)])
     fake = FakeMms(maze)
     assert fake.handle("moveForward 5") == "crash"
-    assert (fake.x, fake.y) == (1, 5) and fake.handle("getStat total-distance") == "4"
+    # it stops before the wall, but mms counts the 10 half steps asked for
+    assert (fake.x, fake.y) == (1, 5) and fake.handle("getStat total-distance") == "10"
     assert fake.handle("wallFront") == "true" and fake.handle("wallFront 3") == "true"
 
 
@@ -173,8 +174,9 @@ def test_micromouse_mms_over_real_pipes():
 
 def test_a_crash_in_the_fast_run_is_mapped_and_the_run_made_again():
     """A wall on the fast run that the sensors missed while searching (north of cell (0, 3),
-    half-cell point (1, 8)): the fast run crashes part-way, the client reads how far it got
-    from the half-cell distance statistic, maps the wall, searches again and gets there."""
+    half-cell point (1, 8)): the fast run crashes part-way, the client finds where it stopped
+    from its moves and wallBack readings (not the distance statistic, which counts the whole
+    requested move), maps the wall, searches again and gets there."""
     believed = generate("braid", 8, 8, seed=2, contest=True)
     truth = believed.with_walls([((0, 3), Heading.NORTH, WallState.WALL)])
     fake = FakeMms(truth, blind={(1, 8)})
@@ -183,6 +185,6 @@ def test_a_crash_in_the_fast_run_is_mapped_and_the_run_made_again():
     client.log = logs.append
     assert client.run() == 0
     assert any("crash in the fast run" in line for line in logs)
-    assert fake.crashes == 1 and "getStat total-distance" in fake.history
+    assert fake.crashes == 1 and not any(c.startswith("getStat") for c in fake.history)
     assert {(0, 3, "n"), (0, 4, "s")} & fake.walls_drawn  # either side names the wall
     assert fake.cell in truth.goals and fake.unanswered == []

@@ -4,8 +4,18 @@ Set it as the algorithm's run command in mms (e.g. ``micromouse mms --strategy f
 It talks mms's line protocol on stdin/stdout: searches with the strategy, drawing the walls
 it knows and its cell distances as it goes, keeps exploring until the fast run is provably
 optimal, returns to the start and makes the fast run with mms's moves (45 degree turns and
-half steps give the diagonals). Progress goes to stderr, which mms shows in its log. Exits 0
-once the fast run reached the goal (mms counts only such runs), 1 when there is no route.
+half steps give the diagonals). Progress goes to stderr, which mms shows in its log.
+
+The goal is mms's, not a maze file's: the client never sees the file mms loaded, only its
+size, so it heads for the centre cells (the 2x2 centre; the middle row, column or cell of an
+odd size), where mms scores runs. A 32x32 half-size file whose G cells lie elsewhere
+is searched and run to the centre all the same; to search for another goal area use
+micromouse explore FILE, which reads the G cells.
+
+mms scores runs from the start cell to the centre: it records the search's first arrival
+at the centre as one and the fast run as another, and its best-run statistics keep the
+better of them. Exits 0 once the fast run reached the goal (mms marks the
+run complete only then), 1 when there is no route.
 """
 
 from __future__ import annotations

@@ -25,8 +25,10 @@ searches with a strategy, stepping a cell at a time (``turnLeft``/``turnRight`` 
 knows (``setWall``) and the strategy's cell distances (``setText``) as it goes, returns to the
 start once the fast run is proven, and makes the fast run with the fast profile's commands
 translated to mms moves (:func:`mms_moves`: 45 degree turns and half steps make the
-diagonals). A ``crash`` is handled, not fatal: the wall is recorded, the position re-read
-from the ``total-distance`` statistic, and the mouse re-senses and re-plans. A reset in the
+diagonals). A ``crash`` is handled, not fatal: the wall is recorded, the position found
+(mms stops the mouse at the last point before the wall; its distance statistics count the
+whole requested move, so they cannot say where: ``wallBack`` readings against the known map
+do), and the mouse re-senses and re-plans. A reset in the
 simulator (``wasReset``) is acknowledged and the search starts again from the start cell,
 keeping the map.
 
@@ -45,7 +47,7 @@ from planner.errors import InvalidMazeError, NoRouteError, PlannerError
 from planner.maze import Cell, Heading, Maze, WallState, classic_goals
 from planner.explore.explorer import (ExploreConfig, ExploreState, Phase, advance, begin,
                                       next_decision, phase_times)
-from planner.explore.sensing import SIDES, apply_walls
+from planner.explore.sensing import SIDES, apply_walls, flat_walls, lattice_wall_index
 from planner.explore.strategies import Decision, Pose, Strategy, flood_distances
 from planner.timing import turn_kind
 
@@ -104,6 +106,21 @@ def mms_moves(program: Sequence[Command], *, diagonal: bool = False) -> list[str
         else:  # pragma: no cover - every Op is handled above
             raise InvalidMazeError(f"no mms moves for {command.text}")
         diagonal ^= op.eighths % 2 == 1
+    return merge_moves(out)
+
+
+def merge_moves(commands: Sequence[str]) -> list[str]:
+    """Consecutive moves of one kind as one (``moveForward 14``, ``moveForward 1`` ->
+    ``moveForward 15``): the mouse rolls through, as the planner timed it, and mms counts
+    the run in fewer, longer moves."""
+    out: list[str] = []
+    for command in commands:
+        name, _, argument = command.partition(" ")
+        if out and name in ("moveForward", "moveForwardHalf") and out[-1].partition(" ")[0] == name:
+            previous = out[-1].partition(" ")[2]
+            out[-1] = f"{name} {int(previous or 1) + int(argument or 1)}"
+        else:
+            out.append(command)
     return out
 
 
@@ -145,6 +162,19 @@ class LatticePose:
         return Pose(((self.x - 1) // 2, (self.y - 1) // 2), Heading(self.d // 2))
 
 
+def _lattice_blocked(known: Maze, px: int, py: int) -> bool | None:
+    """Whether half-cell point ``(px, py)`` is a wall as ``wallFront``/``wallBack`` read it
+    (outside the maze and posts are; cell centres are not), by the known map; ``None`` for a
+    wall not known yet."""
+    if not (0 <= px <= 2 * known.width and 0 <= py <= 2 * known.height):
+        return True
+    index = lattice_wall_index(known.width, known.height, px, py)
+    if index is None:
+        return px % 2 == 0 and py % 2 == 0   # a post, or a cell centre
+    state = flat_walls(known)[index]
+    return None if state == WallState.UNKNOWN else bool(state == WallState.WALL)
+
+
 @dataclass
 class MmsClient:
     """The mms algorithm: ``send`` writes one command line, ``receive`` reads one reply line.
@@ -163,6 +193,13 @@ class MmsClient:
     resets: int = 0
     position: Pose = Pose((0, 0), Heading.NORTH)
     crashed_into: tuple[Cell, Heading, WallState] | None = None
+    visited: set[Cell] = field(default_factory=set)   # every cell the searches entered
+
+    @property
+    def cells_visited(self) -> int:
+        """Distinct cells entered by every search of the run, before and after resets and
+        crashes (each search's state starts its path afresh), the start included."""
+        return len(self.visited)
 
     # ------------------------------------------------------------ protocol
 
@@ -271,6 +308,7 @@ class MmsClient:
                 self.ask("ackReset")
                 self.resets += 1
                 self.log("mms: reset, searching again from the start with the map kept")
+                self.visited.update(state.path)
                 state = begin(state.known, self.config)
                 continue
             targets = state.targets()
@@ -281,6 +319,7 @@ class MmsClient:
                 break
             state = self.step(state, decision)
         self.position = state.pose
+        self.visited.update(state.path)
         return state
 
     def step(self, state: ExploreState, decision: Decision) -> ExploreState:
@@ -317,7 +356,6 @@ class MmsClient:
             self.send(f"setColor {cell[0]} {cell[1]} G")
         lattice = LatticePose.at(Pose(pose.cell, Heading.NORTH))
         for command in mms_moves(plan.program):
-            before = self.total_half_steps
             if command.startswith("turn"):
                 self._move(command)
                 lattice = lattice.turned(command)
@@ -325,14 +363,46 @@ class MmsClient:
             if self._move(command):
                 lattice = lattice.moved(half_steps(command))
                 continue
-            moved = self._number("getStat total-distance") - before
-            self.total_half_steps = before + max(moved, 0)
-            lattice = lattice.moved(max(moved, 0))
+            lattice = self._crash_point(state.known, lattice, half_steps(command))
             self.crashed_into = self._wall_ahead(state.known, lattice)
             self.position = self._recover(state.known, lattice)
             self.log(f"mms: crash in the fast run, at {self.position.cell}; searching again")
             return False
         return True
+
+    def _crash_point(self, known: Maze, start: LatticePose, requested: int) -> LatticePose:
+        """Where a move of ``requested`` half steps from ``start`` stopped on ``crash``.
+
+        mms stops the mouse at the last point before the wall, and its distance statistics
+        count the whole requested move, crash or not, so they cannot tell how far it got.
+        The mouse stood ``k`` half steps along the ray (0 <= k < requested, the next point a
+        wall midpoint). ``wallBack n`` reads the lattice points behind it: the ``k`` it drove
+        over are open, then come the points behind ``start``, which the known map predicts
+        out to the maze's edge; the one ``k`` that agrees with every known one is where it is."""
+        dx, dy = _LATTICE[start.d]
+        behind: list[bool | None] = []   # the map's say on each point behind start: wall, open, unknown
+        px, py = start.x, start.y
+        while 0 <= px <= 2 * known.width and 0 <= py <= 2 * known.height:
+            px, py = px - dx, py - dy
+            behind.append(_lattice_blocked(known, px, py))
+        reach = requested - 1 + len(behind)
+        replies = [self._bool(reply, "wallBack") for reply in
+                   self.ask(*(f"wallBack {n}" for n in range(1, reach + 1)))]
+        candidates = []
+        for k in range(requested):
+            ahead = start.moved(k + 1)
+            if ahead.x % 2 == 1 and ahead.y % 2 == 1:
+                continue          # a cell centre stops nothing
+            if any(replies[:k]):
+                continue          # the points it drove over were open
+            if all(known_state is None or known_state == reply
+                   for known_state, reply in zip(behind, replies[k:k + len(behind)])):
+                candidates.append(k)
+        if len(candidates) != 1:
+            where = "nowhere" if not candidates else f"{len(candidates)} places"
+            raise MmsError(f"lost the mouse after a crash: what it senses behind it fits {where} "
+                           f"on the {requested} half steps from half-cell point ({start.x}, {start.y})")
+        return start.moved(candidates[0])
 
     def _wall_ahead(self, known: Maze, lattice: LatticePose) -> tuple[Cell, Heading, WallState] | None:
         """The wall a crash stopped the mouse at: the next lattice point ahead, a wall midpoint
@@ -369,6 +439,6 @@ class MmsClient:
 
     def _report(self, state: ExploreState) -> None:
         search_s, explore_s, return_s = phase_times(state, self.config.model)
-        self.log(f"mms: {len(set(state.path))} cells visited; search {search_s:.3f} s, explore "
+        self.log(f"mms: {self.cells_visited} cells visited; search {search_s:.3f} s, explore "
                  f"until proven {search_s + explore_s:.3f} s, return {return_s:.3f} s "
                  f"(predicted, {self.config.model.name}); {self.crashes} crashes, {self.resets} resets")
