@@ -29,7 +29,7 @@ from micromouse.options import (PROFILES, add_json_argument, add_number_argument
                                 add_port_arguments, add_timing_argument, integer, plain)
 
 if TYPE_CHECKING:
-    from planner.explore import ExploreConfig, ExploreResult, Strategy
+    from planner.explore import ExploreConfig, ExploreResult, ExploreState, Strategy
     from planner.maze import Maze
 
 STRATEGIES = ("floodfill", "fastest", "rl")
@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     status = StatusLine(f"explore {args.strategy}")
     records = []
     cells = truth.width * truth.height
-    state = None
+    state: "ExploreState | None" = None
     interrupted = False
     try:
         for state, record in run_steps(truth, strategy, config):
@@ -132,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True  # report the run so far, then exit 130 as every command does
     finally:
         status.close()
+    assert state is not None   # run_steps yields the first state before any step
     result = finish(truth, strategy.name, state, tuple(records), config)
     if args.png:
         _draw(result, args.png, args.maze)
