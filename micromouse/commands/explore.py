@@ -21,14 +21,15 @@ micromouse stream.
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import TYPE_CHECKING
 
-from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
+from micromouse.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_PROBLEMS
 from micromouse.options import (PROFILES, add_json_argument, add_number_argument,
                                 add_port_arguments, add_timing_argument, integer, plain)
 
 if TYPE_CHECKING:
-    from planner.explore import ExploreConfig, ExploreResult, Strategy
+    from planner.explore import ExploreConfig, ExploreResult, ExploreState, Strategy
     from planner.maze import Maze
 
 STRATEGIES = ("floodfill", "fastest", "rl")
@@ -74,8 +75,10 @@ def add_search_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rl only: a shipped search policy name or a checkpoint (default: search)")
 
 
-def search_setup(args: argparse.Namespace) -> "tuple[Strategy, ExploreConfig]":
-    """The strategy and explorer config the search options describe."""
+def search_setup(args: argparse.Namespace, size: "tuple[int, int] | None" = None
+                 ) -> "tuple[Strategy, ExploreConfig]":
+    """The strategy and explorer config the search options describe; ``size``: the maze's
+    width and height when known, to refuse a policy that cannot run it before loading it."""
     from planner.explore import ExploreConfig, FastestSearch, FloodFill, Sensors, Strategy
     from planner.timing import load_timing
 
@@ -88,8 +91,11 @@ def search_setup(args: argparse.Namespace) -> "tuple[Strategy, ExploreConfig]":
     elif args.strategy == "fastest":
         strategy = FastestSearch(model, args.profile)
     else:
-        from planner.explore.learned import LearnedSearch
+        from planner.explore.learned import LearnedSearch, check_policy_size, search_policy_file
 
+        found = search_policy_file(args.policy)
+        if size is not None:
+            check_policy_size(found, *size)
         strategy = LearnedSearch.load(args.policy)
     return strategy, config
 
@@ -108,25 +114,36 @@ def run(args: argparse.Namespace) -> int:
 
         raise MazeFileError("explore needs MAZE (or --port)")
     truth = load_maze(args.maze)
-    strategy, config = search_setup(args)
+    strategy, config = search_setup(args, (truth.width, truth.height))
     status = StatusLine(f"explore {args.strategy}")
     records = []
     cells = truth.width * truth.height
+    state: "ExploreState | None" = None
+    interrupted = False
     try:
         for state, record in run_steps(truth, strategy, config):
             if record is not None:
                 records.append(record)
             status.update(f"{state.phase.value:8s} {len(set(state.path))}/{cells} cells, "
                           f"{state.steps} steps")
+    except KeyboardInterrupt:
+        if state is None:   # nothing searched yet: nothing to report
+            raise
+        interrupted = True  # report the run so far, then exit 130 as every command does
     finally:
         status.close()
+    assert state is not None   # run_steps yields the first state before any step
     result = finish(truth, strategy.name, state, tuple(records), config)
     if args.png:
         _draw(result, args.png, args.maze)
     if args.json:
-        print_json(result.as_json())
+        print_json({"maze": args.maze, **result.as_json(), **({"interrupted": True} if interrupted else {})})
     else:
-        _print(result, args, truth)
+        _print(result, args, truth, interrupted=interrupted)
+    if interrupted:
+        print(f"micromouse: interrupted after {state.steps} steps, in the {state.phase.value} phase "
+              f"(the result above is the run so far)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return EXIT_OK if result.success else EXIT_PROBLEMS
 
 
@@ -134,12 +151,14 @@ def _seconds(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f} s"
 
 
-def _print(result: "ExploreResult", args: argparse.Namespace, truth: "Maze") -> None:
+def _print(result: "ExploreResult", args: argparse.Namespace, truth: "Maze", *,
+           interrupted: bool = False) -> None:
     state = result.state
     cells = truth.width * truth.height
     print(f"{args.maze}: {truth.width}x{truth.height}, strategy {result.strategy}, timing "
           f"{args.timing}, search {args.profile}, fast run {args.fast_profile}")
-    outcome = "done" if result.success else f"failed: {state.failure}"
+    outcome = ("done" if result.success else f"interrupted in the {state.phase.value} phase"
+               if interrupted else f"failed: {state.failure}")
     print(f"  {outcome}; {result.cells_visited} of {cells} cells visited "
           f"({100 * result.cells_visited / cells:.0f}%), {state.steps} steps, "
           f"{state.replans} re-plans")
@@ -180,7 +199,7 @@ def run_over_link(args: argparse.Namespace) -> int:
     args.maze = maze_path
     maze = load_maze(maze_path)
     truth = load_maze(emu_maze) if emu_maze else None
-    strategy, config = search_setup(args)
+    strategy, config = search_setup(args, (maze.width, maze.height))
     recorder = None
     if not args.no_log:
         from firmware_bridge.recorder import TelemetryRecorder
