@@ -23,6 +23,7 @@ from planner.formats import load_maze, save_maze
 from planner.generate import generate
 from planner.maze import Heading, Maze, WallState
 from planner.timing import load_timing
+from requirements import need_module
 from test_mms import connect
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -118,7 +119,7 @@ def test_rl_on_a_maze_larger_than_the_policy_is_one_line_before_the_search(big_m
 
 
 def test_rl_in_mms_on_a_32x32_maze_is_one_line(capsys, monkeypatch):
-    pytest.importorskip("torch")
+    need_module("torch")
     sent: list[str] = []
     monkeypatch.setattr("sys.stdin", io.StringIO("32\n32\n"))
     monkeypatch.setattr("sys.stdout", type("Out", (), {"write": lambda self, s: sent.append(s),
@@ -143,7 +144,7 @@ def test_a_search_policy_that_cannot_load_is_one_line(maze_file, tmp_path, capsy
     shutil.copy(ROOT / "planner" / "explore" / "policies" / "search.json", tmp_path / "damaged.json")
     name = policy.format(tmp=tmp_path, root=ROOT)
     if "damaged" in name:
-        pytest.importorskip("torch")
+        need_module("torch")
     assert main(["explore", str(maze_file), "--strategy", "rl", "--policy", name]) == 2
     assert expected in one_error_line(capsys)
 
