@@ -166,7 +166,7 @@ def compare_corpus(path: Path) -> list[dict]:
         model = load_timing(preset)
         for profile in ("pivot", "smooth", "diagonal"):
             s = summarise(compare_maze(m, model, profile, str(f)) for f, m in mazes)
-            rows.append({"timing": preset, "profile": profile, "files": s.mazes,
+            rows.append({"timing": preset, "profile": profile, "files": s.maze_count,
                          "compared": s.compared,
                          "median_saved_s": round(s.median_saved_s, 4),
                          "median_saved_pct": round(100 * s.median_saved_fraction, 2),

@@ -97,7 +97,8 @@ def compare_maze(maze: Maze, model: TimingModel, profile: str | Profile, name: s
 class Summary:
     """Savings over the mazes where both routes exist."""
 
-    mazes: int
+    maze_count: int
+    """The mazes compared or tried (a count: ``mazes`` is always a list in the JSON)."""
     compared: int
     median_saved_s: float | None
     mean_saved_s: float | None

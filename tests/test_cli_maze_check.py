@@ -50,17 +50,17 @@ def test_clean_file_reports_everything_and_exits_0(files, capsys) -> None:
     out, err = capsys.readouterr()
     assert err == ""
     assert out.splitlines() == [
-        f"{files['clean']}: 4x4 text, start (0, 0) facing north, "
-        "goals (1, 1) (1, 2) (2, 1) (2, 2)",
+        f"{files['clean']}: 4x4 text, start (0,0) facing north, "
+        "goals (1,1) (1,2) (2,1) (2,2)",
         "  ok",
         "  note: no goal is marked (G): the classic centre goal is assumed",
-        "1 files: 1 clean, 0 with problems, 0 unreadable"]
+        "1 file: 1 clean, 0 with problems, 0 unreadable"]
 
 
 def test_problems_are_listed_and_exit_1(files, capsys) -> None:
     assert main(["maze", "check", str(files["clean"]), str(files["blank"])]) == EXIT_PROBLEMS
     out, _ = capsys.readouterr()
-    assert f"{files['blank']}: 16x16 maz, start (0, 0) facing north" in out
+    assert f"{files['blank']}: 16x16 maz, start (0,0) facing north" in out
     assert "  post-without-wall: " in out and "  start-not-enclosed: " in out
     assert out.count("  ok") == 1
 
@@ -82,13 +82,12 @@ def test_unreadable_files_get_one_line_each_and_the_rest_are_still_checked(files
 
 
 def test_json_lists_every_file(files, capsys) -> None:
-    argv = ["maze", "check", "--json", str(files["clean"]), str(files["blank"]),
-            str(files["missing"])]
-    assert main(argv) == EXIT_USER_ERROR
+    argv = ["maze", "check", "--json", str(files["clean"]), str(files["blank"])]
+    assert main(argv) == EXIT_PROBLEMS
     out, err = capsys.readouterr()
     result = json.loads(out)
-    clean, blank, missing = result["files"]
-    assert result["summary"] == {"checked": 3, "clean": 1, "with_problems": 1, "unreadable": 1,
+    clean, blank = result["files"]
+    assert result["summary"] == {"checked": 2, "clean": 1, "with_problems": 1, "unreadable": 0,
                                  "allowed": []}
     assert clean == {"maze": str(files["clean"]), "ok": True, "format": "text",
                      "size": [4, 4], "start": [0, 0], "heading": "N",
@@ -97,9 +96,7 @@ def test_json_lists_every_file(files, capsys) -> None:
     assert blank["ok"] is False and blank["format"] == "maz"
     assert {p["code"] for p in blank["problems"]} == {"post-without-wall", "start-not-enclosed"}
     assert all(set(p) == {"code", "message", "cells", "allowed"} for p in blank["problems"])
-    assert missing == {"maze": str(files["missing"]), "ok": False,
-                       "error": f"{files['missing']}: no such file"}
-    assert err.strip() == f"micromouse: {files['missing']}: no such file"
+    assert err == ""
 
 
 def test_json_exit_status_without_unreadable_files(files, capsys) -> None:
@@ -115,7 +112,7 @@ def test_allow_relaxes_a_rule_but_still_reports_it(files, capsys) -> None:
                  "--allow", "start-not-enclosed"]) == EXIT_OK
     out = capsys.readouterr().out
     assert "  post-without-wall (allowed): " in out
-    assert out.splitlines()[-1] == "1 files: 1 clean, 0 with problems, 0 unreadable"
+    assert out.splitlines()[-1] == "1 file: 1 clean, 0 with problems, 0 unreadable"
 
 
 def test_a_marked_goal_gets_no_note(tmp_path, capsys) -> None:

@@ -395,7 +395,7 @@ def test_compare_and_summary():
     for row in rows[:-1]:
         assert row.saved_s >= -1e-12 and row.bfs.time_s >= row.fastest.time_s
     summary = summarise(rows)
-    assert summary.mazes == 4 and summary.compared == 3
+    assert summary.maze_count == 4 and summary.compared == 3
     assert summary.max_saved_s == max(r.saved_s for r in rows[:-1])
     assert summary.as_json()["compared"] == 3
 
@@ -411,10 +411,14 @@ def test_compare_cli(tmp_path, capsys):
                  "--timing", "stuart", "--json"])
     captured = capsys.readouterr()
     assert code == 2
-    report = json.loads(captured.out)
+    assert json.loads(captured.out) == {"error": f"{bad}:1:1: stray character 'n': a maze file "
+                                        "starts with a post ('o' or '+') of an ASCII grid, or a "
+                                        "number of an mms .num list", "file": str(bad)}
+    assert len(captured.err.strip().splitlines()) == 2
+    assert main(["compare", str(HEADLINE), "--timing", "stuart", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
     assert [m["maze"] for m in report["mazes"]] == [str(HEADLINE)]
     assert report["mazes"][0]["saved_s"] == pytest.approx(30.264 - 21.788, abs=1e-6)
-    assert len(report["errors"]) == 2 and len(captured.err.strip().splitlines()) == 2
     assert main(["compare", str(HEADLINE), "--timing", "classic", "--profile", "smooth"]) == 0
     text = capsys.readouterr().out
     assert "headline.txt" in text and "median" in text

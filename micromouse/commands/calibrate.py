@@ -105,6 +105,9 @@ def _collect(args: argparse.Namespace, model: Any) -> str:
     else:
         area = _area(args.area or "16x16")
     robot = args.robot or ("emulator" if port.startswith("emu://") else "mouse")
+    from micromouse.output import output_folder
+
+    output_folder(Path(args.telemetry_dir) / robot)  # name a folder that cannot be made first
     link = open_link(port, baud=args.baud)
     bar = ProgressBar("collect", 1)
     try:

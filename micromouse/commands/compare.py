@@ -3,7 +3,9 @@
 Per maze: moves, turns and predicted time of the shortest (BFS) route run as fast as the
 profile allows, the same for the fastest route, and the time saved; then the median, mean
 and max saving, each maximum with its maze. Exit status 1 when a maze has no route (each
-named with the reason), 2 when a file cannot be read (reported on stderr and skipped).
+named with the reason), 2 when a file cannot be read: every maze is read before any is
+planned, so a bad file stops the run at once with one line per bad file on stderr (under
+--json the one error object ``{"error", "file"}`` naming the first), like any bad input.
 """
 
 from __future__ import annotations
@@ -40,24 +42,30 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json, progress
     from planner.compare import compare_maze, summarise
     from planner.errors import PlannerError
+    from micromouse.words import plural
     from planner.timing import load_timing
 
     model = load_timing(args.timing)
-    rows = []
-    errors = []
-    for path in progress(args.mazes, label="compare"):
+    mazes = []
+    errors: list[PlannerError] = []
+    for path in args.mazes:
         try:
-            maze = load_maze(path)
+            mazes.append((path, load_maze(path)))
         except PlannerError as error:
-            errors.append({"maze": path, "error": str(error)})
+            errors.append(error)
             print(f"micromouse: {error}", file=sys.stderr)
-            continue
-        rows.append(compare_maze(maze, model, args.profile, path))
+    if errors:
+        if args.json:
+            from micromouse.cli import error_json
+
+            print_json(error_json(errors[0]))
+        return EXIT_USER_ERROR
+    rows = [compare_maze(maze, model, args.profile, path)
+            for path, maze in progress(mazes, label="compare")]
     summary = summarise(rows)
     if args.json:
         print_json({"timing": args.timing, "profile": args.profile,
-                    "mazes": [r.as_json() for r in rows], "summary": summary.as_json(),
-                    "errors": errors})
+                    "mazes": [r.as_json() for r in rows], "summary": summary.as_json()})
     else:
         print(f"timing {model.name}, profile {args.profile}")
         print(f"{'maze':40s} {'bfs mv':>6s} {'turns':>5s} {'time s':>8s}  {'fast mv':>7s} {'turns':>5s} {'time s':>8s}  {'saved s':>8s} {'saved':>6s}")
@@ -73,12 +81,10 @@ def run(args: argparse.Namespace) -> int:
             if r.reason is not None:
                 print(f"{r.name}: {r.reason}")
         s = summary
-        print(f"{s.compared} of {s.mazes} mazes compared")
+        print(f"{s.compared} of {plural(s.maze_count, 'maze')} compared")
         if s.compared:
             print(f"saved: median {_fmt(s.median_saved_s, '.3f')} s ({_pct(s.median_saved_fraction)}), "
                   f"mean {_fmt(s.mean_saved_s, '.3f')} s ({_pct(s.mean_saved_fraction)})")
             print(f"  most seconds saved: {_fmt(s.max_saved_s, '.3f')} s on {s.max_saved_s_maze}")
             print(f"  largest share saved: {_pct(s.max_saved_fraction)} on {s.max_saved_fraction_maze}")
-    if errors:
-        return EXIT_USER_ERROR
     return EXIT_PROBLEMS if any(r.reason is not None for r in rows) else EXIT_OK

@@ -16,10 +16,22 @@ from micromouse.options import add_json_argument, add_profile_argument, add_timi
 BUNDLED_MAZE = Path(__file__).resolve().parents[2] / "mazes" / "headline.txt"
 
 
+def shown_path(given: str | None, default: Path) -> str:
+    """A file as the user gave it; the bundled ``default`` (``given`` None) relative to the
+    current folder when it is inside it (``mazes/headline.txt``), else in full."""
+    if given is not None:
+        return given
+    try:
+        relative = os.path.relpath(default)
+    except ValueError:  # another drive
+        return str(default)
+    return str(default) if relative.startswith("..") else relative
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("demo", help="check and plan the bundled maze, draw the routes",
                             description=plain(__doc__))
-    parser.add_argument("--maze", default=str(BUNDLED_MAZE), metavar="FILE",
+    parser.add_argument("--maze", default=None, metavar="FILE",
                         help="maze file (default: the bundled headline maze)")
     add_timing_argument(parser, default="stuart")
     add_profile_argument(parser, default="pivot", purpose="both routes are run with it")
@@ -37,21 +49,20 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.output import output_path
     from planner.plan import plan
 
-    shown = os.path.relpath(args.maze)
-    shown = args.maze if shown.startswith("..") else shown
+    shown = shown_path(args.maze, BUNDLED_MAZE)
     output_path(args.png, suffixes=(".png",))
-    parsed = read_maze(args.maze)
+    parsed = read_maze(shown)
     problems = check_maze(parsed)
     maze = parsed.maze
-    with about_maze(args.maze):
+    with about_maze(shown):
         shortest = plan(maze, "bfs", timing=args.timing, profile=args.profile)
         fastest = plan(maze, "fastest", timing=args.timing, profile=args.profile)
     ratio = fastest.time_s / shortest.time_s if fastest.time_s and shortest.time_s else None
     routes = [(o.summary, o.route) for o in (shortest, fastest)]
-    write_png(maze, args.png, routes, title=f"{Path(args.maze).name}: timing {args.timing}")
+    write_png(maze, args.png, routes, title=f"{Path(shown).name}: timing {args.timing}")
     if args.json:
-        print_json({"maze": args.maze, "problems": [p.to_json() for p in problems],
-                    "bfs": shortest.as_json(args.maze), "fastest": fastest.as_json(args.maze),
+        print_json({"maze": shown, "problems": [p.to_json() for p in problems],
+                    "bfs": shortest.as_json(shown), "fastest": fastest.as_json(shown),
                     "time_ratio": ratio, "png": args.png})
         return 0
     verdict = "ok" if not problems else "; ".join(p.message for p in problems)

@@ -32,14 +32,14 @@ OPEN_AREA = Path(__file__).resolve().parents[2] / "mazes" / "open16.txt"
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("loop", help="plan, run on the emulator, calibrate, re-plan, run again",
                             description=plain(__doc__))
-    parser.add_argument("--maze", default=str(BUNDLED_MAZE), metavar="FILE",
+    parser.add_argument("--maze", default=None, metavar="FILE",
                         help="maze the routes are run in (default: the bundled headline maze)")
     add_timing_argument(parser, default="stuart", purpose="the nominal model planned with first")
     add_profile_argument(parser, default="pivot", purpose="every route is run with it")
     parser.add_argument("--truth", metavar="FILE", default="default",
                         help="the emulator's hidden true motion model: default, or a truth TOML "
                              "(firmware_bridge/truth/*.toml) (default: default)")
-    parser.add_argument("--area", metavar="FILE", default=str(OPEN_AREA),
+    parser.add_argument("--area", metavar="FILE", default=None,
                         help="open area for the calibration run (default: mazes/open16.txt)")
     add_number_argument(parser, "--repeats", kind=integer(1, 100), default=1, metavar="N",
                         help="rounds of the calibration run plan")
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.calibration_plot import write_calibration_png, write_loop_png
     from micromouse.commands.calibrate import report_lines
     from micromouse.inputs import about_maze, read_maze
-    from micromouse.output import output_path, print_json, progress, write_failed
+    from micromouse.output import print_json, progress, write_failed
     from micromouse.render import write_png
     from planner.calibrate import CalibrationError, calibrate, calibrated_description, effects_comment, read_runs
     from planner.commands import format_program
@@ -89,8 +89,12 @@ def run(args: argparse.Namespace) -> int:
     from planner.plan import plan
     from planner.timing import dumps_timing, load_timing
 
-    out = Path(args.out)
-    output_path(out / "loop.png", suffixes=(".png",))
+    from micromouse.commands.demo import shown_path
+    from micromouse.output import output_folder
+
+    args.maze = shown_path(args.maze, BUNDLED_MAZE)
+    args.area = shown_path(args.area, OPEN_AREA)
+    out = output_folder(args.out)
     maze = read_maze(args.maze).maze
     area = load_maze(args.area)
     nominal = load_timing(args.timing)
@@ -211,5 +215,6 @@ def run(args: argparse.Namespace) -> int:
     for line in report_lines(calibration, seed_terms=False):
         if "hold-out" in line or "note:" in line or line.startswith("  R²"):
             print(line)
-    print(f"wrote {_shown(timing_path)}, " + ", ".join(pictures))
+    for written in [_shown(timing_path), *pictures]:
+        print(f"wrote {written}")
     return 0

@@ -58,12 +58,15 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(outcome.as_json(args.maze))
         return 0
+    from micromouse.words import cell, cells
+
     route = outcome.route
     time_text = ("" if outcome.time_s is None
                  else f", predicted {outcome.time_s:.3f} s ({outcome.timing}, {outcome.profile})")
-    print(f"{args.maze}: {maze.width}x{maze.height}, start {maze.start} facing "
-          f"{maze.start_heading.name.lower()}, goal {sorted(maze.goals)}")
+    print(f"{args.maze}: {maze.width}x{maze.height}, start {cell(maze.start)} facing "
+          f"{maze.start_heading.name.lower()}, goal{'s' if len(maze.goals) > 1 else ''} "
+          f"{cells(maze.goals)}")
     print(f"{outcome.planner}: {outcome.moves} moves, {outcome.turns} turns{time_text}")
-    print("route:   " + " ".join(f"({x},{y})" for x, y in route.cells))
+    print("route:   " + " ".join(cell(c) for c in route.cells))
     print("program: " + " ".join(c.text for c in outcome.program))
     return 0

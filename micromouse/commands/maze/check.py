@@ -1,7 +1,9 @@
 """``micromouse maze check FILE...``: size, format, start, goals and every problem of each file.
 
 Exit status: 0 when every file is clean, 1 when any has problems, 2 when any cannot be read
-(each such file gets one line on stderr; the others are still checked and reported).
+(each such file gets one line on stderr; the others are still checked and reported, except
+under --json, where an unreadable file is bad input like in every command: the one error
+object {"error", "file"} naming the first such file).
 --allow CODE relaxes a rule: problems with that code are still reported, marked allowed,
 but do not make the exit status 1 (e.g. --allow post-without-wall for an older corpus).
 """
@@ -15,6 +17,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
+from micromouse.words import cell, cells, plural
 from planner.problems import CODES
 
 if TYPE_CHECKING:
@@ -34,10 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _cell(cell: tuple[int, int]) -> str:
-    return f"({cell[0]}, {cell[1]})"
-
-
 def failing(report: CheckReport, allowed: frozenset[str]) -> bool:
     """Whether ``report`` has a problem that is not allowed."""
     return any(problem.code not in allowed for problem in report.problems)
@@ -47,10 +46,9 @@ def describe(report: CheckReport, allowed: frozenset[str] = frozenset()) -> list
     """The human lines for one readable file."""
     assert report.parsed is not None
     maze = report.parsed.maze
-    goals = sorted(maze.goals)
     lines = [f"{report.path}: {maze.width}x{maze.height} {report.parsed.format}, "
-             f"start {_cell(maze.start)} facing {maze.start_heading.name.lower()}, "
-             f"goal{'s' if len(goals) > 1 else ''} {' '.join(_cell(g) for g in goals)}"]
+             f"start {cell(maze.start)} facing {maze.start_heading.name.lower()}, "
+             f"goal{'s' if len(maze.goals) > 1 else ''} {cells(maze.goals)}"]
     if report.ok:
         lines.append("  ok")
     for note in report.parsed.notes:
@@ -67,12 +65,19 @@ def run(args: argparse.Namespace) -> int:
     from planner.errors import PlannerError
 
     reports: list[CheckReport] = []
+    first_error: PlannerError | None = None
     for path in progress(args.files, label="check"):
         try:
             reports.append(check_file(path))
         except PlannerError as error:
             print(f"micromouse: {error}", file=sys.stderr)
             reports.append(CheckReport(path, error=str(error)))
+            first_error = first_error or error
+    if args.json and first_error is not None:
+        from micromouse.cli import error_json
+
+        print_json(error_json(first_error))
+        return EXIT_USER_ERROR
     allowed = frozenset(args.allow)
     unreadable = sum(report.error is not None for report in reports)
     with_problems = sum(report.error is None and failing(report, allowed) for report in reports)
@@ -85,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         for report in reports:
             if report.parsed is not None:
                 print("\n".join(describe(report, allowed)))
-        print(f"{summary['checked']} files: {summary['clean']} clean, {with_problems} with "
+        print(f"{plural(summary['checked'], 'file')}: {summary['clean']} clean, {with_problems} with "
               f"problems, {unreadable} unreadable")
     if unreadable:
         return EXIT_USER_ERROR

@@ -89,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
                     braid_fraction=args.braid_fraction)
     if args.output is not None:
         save_maze(maze, args.output, args.format)
+        if not args.json:
+            print(f"wrote {args.output}")
     elif not args.json:
         data = dump_maze(maze, args.format or "text")
         if (args.format or "text") == "text":

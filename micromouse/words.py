@@ -1,0 +1,24 @@
+"""Small pieces of human output shared by the commands: cells, cell lists, counted nouns.
+
+One way to write a cell in every command's human output, ``(7,7)``, never a Python repr
+(``[(7, 7), (7, 8)]``), and ``1 file`` but ``2 files``.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+
+def cell(xy: tuple[int, int]) -> str:
+    """``(x,y)``: how every command prints a cell."""
+    return f"({xy[0]},{xy[1]})"
+
+
+def cells(xys: Iterable[tuple[int, int]]) -> str:
+    """The cells sorted, space-separated: ``(7,7) (7,8) (8,7) (8,8)``."""
+    return " ".join(cell(xy) for xy in sorted(xys))
+
+
+def plural(count: int, word: str, many: str | None = None) -> str:
+    """``1 file``, ``2 files`` (``many`` for an irregular plural)."""
+    return f"{count} {word if count == 1 else many or word + 's'}"
