@@ -9,6 +9,12 @@ goal that is exactly its centre post, and for a larger goal area (half-size cont
 up to 3x3) it is each post inside the area, which is wall-free by design. Posts on the
 outer boundary are covered by the boundary check; a post next to an unknown wall may yet
 touch a wall and is not reported.
+
+The post rule is a classic-contest rule (16x16 mazes of 180 mm cells). Half-size contests
+(32x32 mazes of 90 mm cells) have no such rule: their mazes have open rooms, and every
+Japanese half-size final in the corpus has dozens of bare posts outside its goal. So
+:func:`check_maze` takes the ``rules``: ``classic`` checks posts, ``half-size`` does not;
+by default the maze's size decides (:func:`default_rules`: larger than 16x16 is half-size).
 """
 
 from __future__ import annotations
@@ -23,6 +29,9 @@ from planner.maze import Cell, Heading, Maze, WallState
 from planner.problems import (NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL, START_NOT_ENCLOSED,
                               UNKNOWN_BOUNDARY, UNKNOWN_WALLS, Problem)
 from planner.search import reachable_cells
+
+RULES = ("classic", "half-size")
+"""The contest rule sets a maze is checked against (see the module docstring)."""
 
 Post = tuple[int, int]
 """A post by its lattice point ``(i, j)``: the south-west corner of cell ``(i, j)``."""
@@ -78,9 +87,18 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
-def check_maze(parsed: ParsedMaze) -> tuple[Problem, ...]:
-    """Every problem of a parsed maze: its format problems, then the maze-level ones."""
+def default_rules(maze: Maze) -> str:
+    """``half-size`` for a maze larger than the classic 16x16, else ``classic``."""
+    return "half-size" if max(maze.width, maze.height) > 16 else "classic"
+
+
+def check_maze(parsed: ParsedMaze, *, rules: str | None = None) -> tuple[Problem, ...]:
+    """Every problem of a parsed maze under ``rules`` (:data:`RULES`; None: by its size):
+    its format problems, then the maze-level ones."""
     maze = parsed.maze
+    rules = rules or default_rules(maze)
+    if rules not in RULES:
+        raise ValueError(f"rules {rules!r} is not one of {', '.join(RULES)}")
     problems = list(parsed.problems)
     for state, code, word in ((WallState.OPEN, OPEN_BOUNDARY, "missing"),
                               (WallState.UNKNOWN, UNKNOWN_BOUNDARY, "unknown")):
@@ -98,7 +116,7 @@ def check_maze(parsed: ParsedMaze) -> tuple[Problem, ...]:
                                 f"{_plural(count, 'wall')} unknown, around "
                                 f"{_plural(len(cells), 'cell')} (taken as walls for routes)",
                                 cells))
-    posts = posts_without_wall(maze)
+    posts = posts_without_wall(maze) if rules == "classic" else ()
     if posts:
         problems.append(Problem(POST_WITHOUT_WALL,
                                 f"{_plural(len(posts), 'post')} without a wall, at the south-west "
@@ -126,6 +144,8 @@ class CheckReport:
     parsed: ParsedMaze | None = None
     problems: tuple[Problem, ...] = ()
     error: str | None = None
+    rules: str | None = None
+    """The rule set the maze was checked against (:data:`RULES`)."""
 
     @property
     def ok(self) -> bool:
@@ -137,7 +157,7 @@ class CheckReport:
         if self.parsed is None:
             return {"maze": self.path, "ok": False, "error": self.error}
         maze = self.parsed.maze
-        return {"maze": self.path, "ok": self.ok, "format": self.parsed.format,
+        return {"maze": self.path, "ok": self.ok, "format": self.parsed.format, "rules": self.rules,
                 "size": [maze.width, maze.height], "start": list(maze.start),
                 "heading": maze.start_heading.letter,
                 "goals": [list(g) for g in sorted(maze.goals)],
@@ -145,7 +165,9 @@ class CheckReport:
                 "notes": list(self.parsed.notes)}
 
 
-def check_file(path: str | os.PathLike[str]) -> CheckReport:
-    """Read and check one file; errors from reading (PlannerError) propagate."""
+def check_file(path: str | os.PathLike[str], *, rules: str | None = None) -> CheckReport:
+    """Read and check one file under ``rules`` (None: by its size); errors from reading
+    (PlannerError) propagate."""
     parsed = read_maze_file(path)
-    return CheckReport(os.fspath(path), parsed, check_maze(parsed))
+    rules = rules or default_rules(parsed.maze)
+    return CheckReport(os.fspath(path), parsed, check_maze(parsed, rules=rules), rules=rules)

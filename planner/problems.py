@@ -8,8 +8,9 @@ they never change meaning:
 ``open-boundary``      a wall of the outer boundary is missing.
 ``unknown-boundary``   a wall of the outer boundary is unknown (kerikun's ``.``).
 ``no-route``           no route from the start to any goal cell through known-open walls.
-``post-without-wall``  an inner post touches no wall (contest rule); posts whose four cells
-                       are all goal cells are exempt (the centre post of a 2x2 goal).
+``post-without-wall``  an inner post touches no wall (classic contest rule; half-size rules
+                       have none); posts whose four cells are all goal cells are exempt (the
+                       centre post of a 2x2 goal, the four inside a 3x3 goal).
 ``unknown-walls``      walls not yet known (kerikun's ``.``); planners take them as walls.
 ``start-not-enclosed`` the start cell has more than one open side (contest rule: the start
                        is walled on three sides).

@@ -89,7 +89,7 @@ def test_json_lists_every_file(files, capsys) -> None:
     clean, blank = result["files"]
     assert result["summary"] == {"checked": 2, "clean": 1, "with_problems": 1, "unreadable": 0,
                                  "allowed": []}
-    assert clean == {"maze": str(files["clean"]), "ok": True, "format": "text",
+    assert clean == {"maze": str(files["clean"]), "ok": True, "format": "text", "rules": "classic",
                      "size": [4, 4], "start": [0, 0], "heading": "N",
                      "goals": [[1, 1], [1, 2], [2, 1], [2, 2]], "problems": [],
                      "notes": ["no goal is marked (G): the classic centre goal is assumed"]}

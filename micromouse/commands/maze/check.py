@@ -6,6 +6,8 @@ under --json, where an unreadable file is bad input like in every command: the o
 object {"error", "file"} naming the first such file).
 --allow CODE relaxes a rule: problems with that code are still reported, marked allowed,
 but do not make the exit status 1 (e.g. --allow post-without-wall for an older corpus).
+--rules picks the contest rules: classic checks that every post touches a wall, half-size
+(whose mazes have open rooms) does not; by default a maze larger than 16x16 is half-size.
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--allow", metavar="CODE", action="append", default=[],
                         choices=CODES, help="report problems with this code but do not fail "
                                             f"on them (repeatable; codes: {', '.join(CODES)})")
+    parser.add_argument("--rules", choices=("classic", "half-size"), default=None,
+                        help="contest rules: classic (every post touches a wall) or half-size "
+                             "(no post rule) (default: half-size above 16x16, else classic)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object: the files and a summary")
     parser.set_defaults(func=run)
@@ -46,7 +51,8 @@ def describe(report: CheckReport, allowed: frozenset[str] = frozenset()) -> list
     """The human lines for one readable file."""
     assert report.parsed is not None
     maze = report.parsed.maze
-    lines = [f"{report.path}: {maze.width}x{maze.height} {report.parsed.format}, "
+    rules = "" if report.rules in (None, "classic") else f" ({report.rules} rules)"
+    lines = [f"{report.path}: {maze.width}x{maze.height} {report.parsed.format}{rules}, "
              f"start {cell(maze.start)} facing {maze.start_heading.name.lower()}, "
              f"goal{'s' if len(maze.goals) > 1 else ''} {cells(maze.goals)}"]
     if report.ok:
@@ -68,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     first_error: PlannerError | None = None
     for path in progress(args.files, label="check"):
         try:
-            reports.append(check_file(path))
+            reports.append(check_file(path, rules=args.rules))
         except PlannerError as error:
             print(f"micromouse: {error}", file=sys.stderr)
             reports.append(CheckReport(path, error=str(error)))
