@@ -59,7 +59,11 @@ def add_search_arguments(parser: argparse.ArgumentParser) -> None:
     """The options every search command shares (explore, mms)."""
     parser.add_argument("--strategy", choices=STRATEGIES, default="floodfill",
                         help="search strategy (default: floodfill)")
-    add_timing_argument(parser, default="classic")
+    add_timing_argument(parser, default="classic",
+                        purpose="classic, not stuart as for known-maze routes: a search runs "
+                                "FS90 search turns and a diagonal fast run, which stuart (a "
+                                "pivot-only robot) never measured, and the learned search "
+                                "policy was trained under classic")
     parser.add_argument("--profile", choices=SEARCH_PROFILES, default="smooth",
                         help="commands the mouse searches with: pivot (in-place turns) or smooth "
                              "(the FS90 search turn, in-place U-turns at dead ends) (default: smooth)")
