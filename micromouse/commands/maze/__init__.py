@@ -1,4 +1,4 @@
-"""``micromouse maze check|generate|show``: each module here is one subcommand."""
+"""``micromouse maze check|convert|generate|show``: each module here is one subcommand."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from micromouse.commands import register_all
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("maze", help="check, generate and draw maze files",
-                            description="Check, generate and draw maze files.")
+    parser = sub.add_parser("maze", help="check, convert, generate and draw maze files",
+                            description="Check, convert, generate and draw maze files.")
     maze_sub = parser.add_subparsers(dest="maze_command", metavar="SUBCOMMAND", required=True)
     register_all(sys.modules[__name__], maze_sub)

@@ -1,0 +1,90 @@
+"""``micromouse maze convert IN -o OUT``: a maze file in another format (text, .maz, .num).
+
+The input's format is sniffed from its content; the output's comes from OUT's suffix
+(``.txt``/``.maze``/``.map`` text, ``.maz`` binary, ``.num``) unless --format names it.
+The ``.maz`` and ``.num`` formats store walls only: a start other than (0,0) or a goal other
+than the centre is lost there (a note on stderr says which), and they cannot hold unknown
+walls (--unknown-as-walls takes them as walls); ``.maz`` holds 16x16 and 32x32 mazes only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from micromouse.options import add_json_argument, plain
+
+FORMATS = ("text", "maz", "num")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("convert", help="convert a maze file between text, .maz and .num",
+                            description=plain(__doc__))
+    parser.add_argument("maze", metavar="IN", help="maze file: text grid, binary .maz or .num (sniffed)")
+    parser.add_argument("-o", "--output", metavar="OUT", required=True,
+                        help="the file to write; its suffix gives the format unless --format does")
+    parser.add_argument("--format", choices=FORMATS,
+                        help="output format (default: from OUT's suffix)")
+    parser.add_argument("--unknown-as-walls", action="store_true",
+                        help="take unknown walls as walls (.maz and .num cannot hold them)")
+    add_json_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def lost_marks(maze: object, fmt: str) -> list[str]:
+    """What ``fmt`` cannot store of ``maze`` and a reader will assume instead, one line each."""
+    from micromouse.words import cell, cells
+    from planner.maze import classic_goals
+
+    if fmt == "text":
+        return []
+    lost = []
+    if maze.start != (0, 0):  # type: ignore[attr-defined]
+        lost.append(f"the {fmt} format stores no start: start {cell(maze.start)} is read back "  # type: ignore[attr-defined]
+                    "as (0,0)")
+    centre = classic_goals(maze.width, maze.height)  # type: ignore[attr-defined]
+    if maze.goals != centre:  # type: ignore[attr-defined]
+        lost.append(f"the {fmt} format stores no goal: goal {cells(maze.goals)} is read back "  # type: ignore[attr-defined]
+                    f"as the centre {cells(centre)}")
+    return lost
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from micromouse.inputs import read_maze
+    from micromouse.output import output_path, print_json
+    from planner.formats import SUFFIX_FORMATS, MazeWriteError, save_maze
+
+    out = args.output
+    fmt = args.format or SUFFIX_FORMATS.get(Path(out).suffix.lower())
+    if fmt is None:
+        error = MazeWriteError(f"{out}: cannot tell the format from the suffix "
+                               f"{Path(out).suffix or '(none)'!r}: end the name in "
+                               f"{', '.join(SUFFIX_FORMATS)} or give --format")
+        error.path = out  # type: ignore[attr-defined]
+        raise error
+    output_path(out)
+    maze = read_maze(args.maze).maze
+    if maze.has_unknown_walls() and fmt != "text":
+        if not args.unknown_as_walls:
+            error = MazeWriteError(f"{out}: the {fmt} format cannot hold unknown walls, and "
+                                   f"{args.maze} has some: --unknown-as-walls takes them as walls")
+            error.path = args.maze  # type: ignore[attr-defined]
+            raise error
+        maze = maze.known()
+    notes = lost_marks(maze, fmt)
+    try:
+        save_maze(maze, out, fmt)
+    except MazeWriteError as error:
+        located = MazeWriteError(f"{out}: {error}")
+        located.path = out  # type: ignore[attr-defined]
+        raise located from None
+    for note in notes:
+        print(f"micromouse: note: {out}: {note}", file=sys.stderr)
+    if args.json:
+        print_json({"maze": args.maze, "output": out, "format": fmt,
+                    "size": [maze.width, maze.height], "notes": notes})
+    else:
+        print(f"wrote {out}")
+    return 0
