@@ -31,7 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--policy", metavar="NAME|FILE", default=None,
                         help="rl only: a shipped policy name or a checkpoint (default: general)")
     parser.add_argument("-o", "--output", metavar="FILE",
-                        help="also write the program file (for micromouse flash / stream)")
+                        help="also write the program: a program file (for micromouse flash / "
+                             "stream), or a C99 header with the opcodes as a const uint8_t "
+                             "array when FILE ends in .h or --format c")
+    parser.add_argument("--format", choices=("program", "c"), default=None,
+                        help="what -o writes: program (a program file) or c (a C99 header) "
+                             "(default: c for a .h file, else program)")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 
@@ -41,11 +46,17 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json
     from planner.plan import plan
 
+    from planner.errors import PlanOptionError
+
+    if args.format and not args.output:
+        raise PlanOptionError("--format says what -o writes: give -o FILE")
+    as_c = args.output is not None and (args.format == "c" or (
+        args.format is None and args.output.lower().endswith(".h")))
     maze = load_maze(args.maze)
     if args.output:
         from micromouse.output import output_path
 
-        output_path(args.output)  # refuse a folder outside this one before any work
+        output_path(args.output)  # a folder that cannot be made is named before any work
     with about_maze(args.maze):
         outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile,
                        turn_cost=args.turn_cost, policy=args.policy)
@@ -54,11 +65,17 @@ def run(args: argparse.Namespace) -> int:
         from micromouse.output import write_failed
 
         try:
-            write_plan_program(args.output, outcome, maze, args.maze)
+            if as_c:
+                write_route_header(args.output, outcome, maze, args.maze)
+            else:
+                write_plan_program(args.output, outcome, maze, args.maze)
         except OSError as error:
             raise write_failed(args.output, error) from None
     if args.json:
-        print_json(outcome.as_json(args.maze))
+        result = outcome.as_json(args.maze)
+        if args.output:
+            result["output"] = args.output
+        print_json(result)
         return 0
     from micromouse.words import cell, cells
 
@@ -71,4 +88,19 @@ def run(args: argparse.Namespace) -> int:
     print(f"{outcome.planner}: {outcome.moves} moves, {outcome.turns} turns{time_text}")
     print("route:   " + " ".join(cell(c) for c in route.cells))
     print("program: " + " ".join(c.text for c in outcome.program))
+    if args.output:
+        print(f"wrote {args.output}")
     return 0
+
+
+def write_route_header(path: str, outcome: object, maze: object, maze_path: str) -> None:
+    """``plan -o route.h``: the program file's program, as a C99 header (export.route_c)."""
+    from pathlib import Path
+
+    from export.program import program_file_from_plan
+    from export.route_c import route_header
+
+    file = program_file_from_plan(outcome, maze, maze_path)  # type: ignore[arg-type]
+    about = {key: value for key, value in file.header().items()
+             if key in ("maze", "maze_digest", "planner", "timing", "profile", "predicted_s")}
+    Path(path).write_text(route_header(file.program, about=about), encoding="ascii")
