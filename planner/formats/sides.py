@@ -55,8 +55,12 @@ def _disagreement(a: Cell, b: Cell, claimant: Cell, side: Heading) -> Problem:
 
 def sides_from_maze(maze: Maze) -> Sides:
     """Per-cell sides (1 = wall) of a maze with no unknown walls: both copies agree."""
-    sides = np.zeros((maze.width, maze.height, 4), np.uint8)
-    for x, y in maze.cells():
-        for heading in Heading:
-            sides[x, y, heading] = maze.wall((x, y), heading) == WallState.WALL
+    wall = WallState.WALL
+    h = maze.horizontal_array() == wall  # [j, x]: the wall south of row j
+    v = maze.vertical_array() == wall    # [y, i]: the wall west of column i
+    sides = np.zeros((maze.width, maze.height, 4), np.uint8)  # one array op per side
+    sides[:, :, Heading.NORTH] = h[1:, :].T
+    sides[:, :, Heading.SOUTH] = h[:-1, :].T
+    sides[:, :, Heading.EAST] = v[:, 1:].T
+    sides[:, :, Heading.WEST] = v[:, :-1].T
     return sides
