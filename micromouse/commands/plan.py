@@ -8,6 +8,7 @@ rl the greedy rollout of a trained policy (--policy, default the shipped general
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from micromouse.options import (add_json_argument, add_number_argument, add_profile_argument,
                                 add_timing_argument, number, plain)
@@ -93,14 +94,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def write_route_header(path: str, outcome: object, maze: object, maze_path: str) -> None:
+def write_route_header(path: str, outcome: Any, maze: Any, maze_path: str) -> None:
     """``plan -o route.h``: the program file's program, as a C99 header (export.route_c)."""
     from pathlib import Path
 
     from export.program import program_file_from_plan
     from export.route_c import route_header
 
-    file = program_file_from_plan(outcome, maze, maze_path)  # type: ignore[arg-type]
+    file = program_file_from_plan(outcome, maze, maze_path)
     about = {key: value for key, value in file.header().items()
              if key in ("maze", "maze_digest", "planner", "timing", "profile", "predicted_s")}
     Path(path).write_text(route_header(file.program, about=about), encoding="ascii")

@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         for report in reports:
             if report.parsed is not None:
                 print("\n".join(describe(report, allowed)))
-        print(f"{plural(summary['checked'], 'file')}: {summary['clean']} clean, {with_problems} with "
+        print(f"{plural(len(reports), 'file')}: {summary['clean']} clean, {with_problems} with "
               f"problems, {unreadable} unreadable")
     if unreadable:
         return EXIT_USER_ERROR

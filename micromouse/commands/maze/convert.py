@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
 from micromouse.options import add_json_argument, plain
+
+if TYPE_CHECKING:
+    from planner.maze import Maze
 
 FORMATS = ("text", "maz", "num")
 
@@ -31,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def lost_marks(maze: object, fmt: str) -> list[str]:
+def lost_marks(maze: Maze, fmt: str) -> list[str]:
     """What ``fmt`` cannot store of ``maze`` and a reader will assume instead, one line each."""
     from micromouse.words import cell, cells
     from planner.maze import classic_goals
@@ -39,12 +43,12 @@ def lost_marks(maze: object, fmt: str) -> list[str]:
     if fmt == "text":
         return []
     lost = []
-    if maze.start != (0, 0):  # type: ignore[attr-defined]
-        lost.append(f"the {fmt} format stores no start: start {cell(maze.start)} is read back "  # type: ignore[attr-defined]
+    if maze.start != (0, 0):
+        lost.append(f"the {fmt} format stores no start: start {cell(maze.start)} is read back "
                     "as (0,0)")
-    centre = classic_goals(maze.width, maze.height)  # type: ignore[attr-defined]
-    if maze.goals != centre:  # type: ignore[attr-defined]
-        lost.append(f"the {fmt} format stores no goal: goal {cells(maze.goals)} is read back "  # type: ignore[attr-defined]
+    centre = classic_goals(maze.width, maze.height)
+    if maze.goals != centre:
+        lost.append(f"the {fmt} format stores no goal: goal {cells(maze.goals)} is read back "
                     f"as the centre {cells(centre)}")
     return lost
 
@@ -59,27 +63,22 @@ def run(args: argparse.Namespace) -> int:
     out = args.output
     fmt = args.format or SUFFIX_FORMATS.get(Path(out).suffix.lower())
     if fmt is None:
-        error = MazeWriteError(f"{out}: cannot tell the format from the suffix "
-                               f"{Path(out).suffix or '(none)'!r}: end the name in "
-                               f"{', '.join(SUFFIX_FORMATS)} or give --format")
-        error.path = out  # type: ignore[attr-defined]
-        raise error
+        raise MazeWriteError(f"{out}: cannot tell the format from the suffix "
+                             f"{Path(out).suffix or '(none)'!r}: end the name in "
+                             f"{', '.join(SUFFIX_FORMATS)} or give --format", path=out)
     output_path(out)
     maze = read_maze(args.maze).maze
     if maze.has_unknown_walls() and fmt != "text":
         if not args.unknown_as_walls:
-            error = MazeWriteError(f"{out}: the {fmt} format cannot hold unknown walls, and "
-                                   f"{args.maze} has some: --unknown-as-walls takes them as walls")
-            error.path = args.maze  # type: ignore[attr-defined]
-            raise error
+            raise MazeWriteError(f"{out}: the {fmt} format cannot hold unknown walls, and "
+                                 f"{args.maze} has some: --unknown-as-walls takes them as walls",
+                                 path=out)
         maze = maze.known()
     notes = lost_marks(maze, fmt)
     try:
         save_maze(maze, out, fmt)
     except MazeWriteError as error:
-        located = MazeWriteError(f"{out}: {error}")
-        located.path = out  # type: ignore[attr-defined]
-        raise located from None
+        raise MazeWriteError(f"{out}: {error}", path=out) from None
     for note in notes:
         print(f"micromouse: note: {out}: {note}", file=sys.stderr)
     if args.json:
