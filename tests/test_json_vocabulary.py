@@ -58,6 +58,8 @@ def command_lines(files: dict[str, str]) -> list[list[str]]:
         ["maze", "check", "--json", HEADLINE, files["clean"], files["missing"]],
         ["maze", "generate", "--kind", "partial-braid", "--size", "5x5", "-o",
          files["generated"], "--json"],
+        ["maze", "convert", HEADLINE, "-o", files["generated"] + ".num", "--json"],
+        ["plan", HEADLINE, "-o", files["generated"] + ".h", "--json"],
         ["explore", files["clean"], "--strategy", "fastest", "--json"],
         ["stream", HEADLINE, "--port", EMU, "--json", "--no-log"],
         ["flash", HEADLINE, "--port", EMU, "--json"],
