@@ -51,7 +51,9 @@ class PlanOutcome:
     @property
     def summary(self) -> str:
         """One line: planner, moves, turns and, when timed, the predicted time."""
-        text = f"{self.planner}: {self.moves} moves, {self.turns} turns"
+        moves = f"{self.moves} move{'' if self.moves == 1 else 's'}"
+        turns = f"{self.turns} turn{'' if self.turns == 1 else 's'}"
+        text = f"{self.planner}: {moves}, {turns}"
         return text if self.time_s is None else f"{text}, {self.time_s:.2f} s"
 
     def as_json(self, maze_path: str) -> dict[str, Any]:

@@ -116,3 +116,14 @@ def test_plan_rl_rolls_out_the_shipped_policy_and_is_never_faster_than_fastest(t
 def test_plan_policy_needs_the_rl_planner(corridor, capsys):
     assert main(["plan", str(corridor), "--policy", "general"]) == 2
     assert "rl planner only" in capsys.readouterr().err
+
+
+def test_one_turn_is_not_one_turns(capsys) -> None:
+    from planner.plan import plan
+    from planner.formats import load_maze
+
+    open16 = str(Path(__file__).resolve().parents[1] / "mazes" / "open16.txt")
+    assert main(["plan", open16, "--planner", "bfs"]) == 0
+    out = capsys.readouterr().out
+    assert "bfs: 30 moves, 1 turn\n" in out and "1 turns" not in out
+    assert plan(load_maze(open16), "bfs").summary().startswith("bfs: 30 moves, 1 turn")

@@ -45,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json
     from micromouse.render import write_png
     from micromouse.render_route import outcome_line
+    from micromouse.words import plural
     from planner.check import check_maze
     from micromouse.inputs import about_maze, read_maze
     from micromouse.output import output_path
@@ -69,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     verdict = "ok" if not problems else "; ".join(p.message for p in problems)
     print(f"{shown}: {maze.width}x{maze.height} {parsed.format} maze, check: {verdict}")
     for outcome in (shortest, fastest):
-        print(f"  {outcome.planner:8s} {outcome.moves:3d} moves {outcome.turns:3d} turns "
+        print(f"  {outcome.planner:8s} {plural(outcome.moves, 'move'):>9s} "
+              f"{plural(outcome.turns, 'turn'):>9s} "
               f"{outcome.time_s:8.3f} s   {' '.join(c.text for c in outcome.program)}")
     if ratio is not None:
         print(f"  fastest / shortest time: {ratio:.3f} ({args.timing}, {args.profile})")

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
             result["output"] = args.output
         print_json(result)
         return 0
-    from micromouse.words import cell, cells
+    from micromouse.words import cell, cells, plural
 
     route = outcome.route
     time_text = ("" if outcome.time_s is None
@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.maze}: {maze.width}x{maze.height}, start {cell(maze.start)} facing "
           f"{maze.start_heading.name.lower()}, goal{'s' if len(maze.goals) > 1 else ''} "
           f"{cells(maze.goals)}")
-    print(f"{outcome.planner}: {outcome.moves} moves, {outcome.turns} turns{time_text}")
+    print(f"{outcome.planner}: {plural(outcome.moves, 'move')}, {plural(outcome.turns, 'turn')}{time_text}")
     print("route:   " + " ".join(cell(c) for c in route.cells))
     print("program: " + " ".join(c.text for c in outcome.program))
     if args.output:
