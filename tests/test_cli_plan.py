@@ -126,4 +126,4 @@ def test_one_turn_is_not_one_turns(capsys) -> None:
     assert main(["plan", open16, "--planner", "bfs"]) == 0
     out = capsys.readouterr().out
     assert "bfs: 30 moves, 1 turn\n" in out and "1 turns" not in out
-    assert plan(load_maze(open16), "bfs").summary().startswith("bfs: 30 moves, 1 turn")
+    assert plan(load_maze(open16), "bfs").summary.startswith("bfs: 30 moves, 1 turn")
