@@ -10,9 +10,15 @@ Per maze: success, the policy's time, the fastest route's, the BFS route's (run 
 the profile allows), moves and turns; then the success rate, the median time ratio to the
 fastest and to the BFS route, gap_closed = sum(t_bfs - t_policy) / sum(t_bfs - t_fastest)
 over the mazes where BFS is slower (a failure counts as t_bfs), and the share within 1% of
-the fastest time. --json prints {"mazes": [...], "summary": {...}}. --png FILE
-draws the first maze with the policy's, the fastest and the BFS routes. Exit status 1 when
-the policy fails on a maze, 2 when a file cannot be read.
+the fastest time. A maze with no route from the start to the goal is reported as outcome
+no_route (the policy is not run there) and left out of every rate (summary no_route_count).
+--json prints {"mazes": [...], "summary": {...}, "errors": [...]}. --png FILE draws the
+first maze with the policy's, the fastest and the BFS routes.
+
+A maze that cannot be read, or is not the policy's size, is left out and named (on stderr
+and in "errors"); the others are still evaluated, and the exit status is then 2 (with
+none left, nothing runs). Otherwise the exit status is 1 when the policy fails on a maze
+that has a route, else 0.
 """
 
 from __future__ import annotations
@@ -54,27 +60,19 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import load_maze
     from micromouse.output import print_json, progress
     from planner.errors import PlannerError
-    from planner.rl.evaluate import (Agent, BfsGreedyAgent, OracleAgent, RandomAgent, evaluate_agent,
-                                     reference_times)
-    from planner.rl.plan import PolicyError, load_agent
+    from planner.rl.checkpoint import PolicyError, read_meta
+    from planner.rl.evaluate import Agent, BfsGreedyAgent, OracleAgent, RandomAgent, reference_times
     from planner.timing import load_timing
 
     if args.policy in REFERENCE_AGENTS:
         timing, profile, size = args.timing or "classic", args.profile or "pivot", None
     else:
-        loaded, meta = load_agent(args.policy, args.iterations)
-        agent: Agent = loaded
+        _, meta = read_meta(args.policy)  # the JSON only: torch is loaded once the mazes fit
         timing, profile = args.timing or meta.timing, args.profile or meta.profile
         size = (meta.width, meta.height)
     if profile != "pivot":
         raise PolicyError(f"the RL sim runs the pivot profile only, not {profile!r}")
     model = load_timing(timing)
-    if args.policy == "random":
-        agent = RandomAgent(0)
-    elif args.policy == "bfs-greedy":
-        agent = BfsGreedyAgent()
-    elif args.policy == "oracle":
-        agent = OracleAgent(model)
 
     mazes, names, errors = [], [], []
     for path in args.mazes:
@@ -85,16 +83,35 @@ def run(args: argparse.Namespace) -> int:
             print(f"micromouse: {error}", file=sys.stderr)
             continue
         if size is not None and maze.size != size:
-            error_text = f"{path}: the policy is for {size[0]}x{size[1]} mazes, this one is {maze.width}x{maze.height}"
+            error_text = (f"{path}: the policy is for {size[0]}x{size[1]} mazes, "
+                          f"this one is {maze.width}x{maze.height}")
             errors.append({"maze": path, "error": error_text})
             print(f"micromouse: {error_text}", file=sys.stderr)
             continue
         mazes.append(maze)
         names.append(path)
     if not mazes:
+        # nothing to run: refuse before the policy (and torch) is loaded
+        message = (errors[0]["error"] if len(errors) == 1
+                   else f"none of the {len(errors)} mazes could be evaluated (each is named above)")
+        if len(errors) > 1:
+            print(f"micromouse: {message}", file=sys.stderr)
         if args.json:
-            print_json({"error": "no maze could be evaluated", "errors": errors})
+            print_json({"error": message, "file": errors[0]["maze"], "errors": errors})
         return EXIT_USER_ERROR
+
+    agent: Agent
+    if args.policy == "random":
+        agent = RandomAgent(0)
+    elif args.policy == "bfs-greedy":
+        agent = BfsGreedyAgent()
+    elif args.policy == "oracle":
+        agent = OracleAgent(model)
+    else:
+        from planner.rl.plan import load_agent
+        agent, _ = load_agent(args.policy, args.iterations)
+    from planner.rl.evaluate import evaluate_agent, summarise
+
     refs = [reference_times(m, model, profile) for m in progress(mazes, label="plan")]
     by_size: dict[tuple[int, int], list[int]] = {}
     for i, m in enumerate(mazes):
@@ -105,18 +122,33 @@ def run(args: argparse.Namespace) -> int:
                                 profile=profile, max_steps=args.max_steps, references=[refs[i] for i in indices])
         for i, row in zip(indices, result["mazes"]):
             rows[i] = row
-    from planner.rl.evaluate import summarise
     summary = summarise(rows)
     if args.png:
-        _picture(args.png, mazes[0], rows[0], model, profile)
+        first = next((i for i, r in enumerate(rows) if r["route"] is not None), None)
+        if first is None:
+            print("micromouse: --png: no maze has a route to draw", file=sys.stderr)
+        else:
+            _picture(args.png, mazes[first], rows[first], model, profile)
     if args.json:
-        print_json({"policy": args.policy, "timing": timing, "profile": profile, "mazes": rows,
-                    "summary": summary, "errors": errors})
+        report: dict = {"policy": args.policy, "timing": timing, "profile": profile, "mazes": rows,
+                        "summary": summary, "errors": errors}
+        if errors:  # exit status 2: the report is also an error, in the error vocabulary
+            report.update(error=f"{_count(len(errors), 'maze')} of {len(args.mazes)} left out "
+                                "(see errors)", file=errors[0]["maze"])
+        print_json(report)
     else:
         _table(args.policy, timing, profile, rows, summary)
+        if errors:
+            print(f"left out: {_count(len(errors), 'maze')} that could not be evaluated (named above)")
     if errors:
         return EXIT_USER_ERROR
-    return EXIT_OK if all(r["success"] for r in rows) else EXIT_PROBLEMS
+    tried = [r for r in rows if r["outcome"] != "no_route"]
+    return EXIT_OK if all(r["success"] for r in tried) else EXIT_PROBLEMS
+
+
+def _count(n: int, noun: str) -> str:
+    """``1 maze``, ``2 mazes``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def _fmt(value: float | int | None, spec: str) -> str:
@@ -127,15 +159,23 @@ def _table(policy: str, timing: str, profile: str, rows: list[dict], s: dict) ->
     print(f"policy {policy}, timing {timing}, profile {profile}")
     print(f"{'maze':40s} {'ok':>3s} {'time s':>8s} {'fastest':>8s} {'bfs':>8s} {'ratio':>6s} {'moves':>5s} {'turns':>5s}")
     for r in rows:
+        name = f"{os.path.basename(r['maze'])[-40:]:40s}"
+        if r["outcome"] == "no_route":
+            print(f"{name} {'-':>3s} no route from the start to the goal: not run")
+            continue
         ratio = r["time_s"] / r["fastest_time_s"] if r["success"] and r["fastest_time_s"] else None
-        print(f"{os.path.basename(r['maze'])[-40:]:40s} {'yes' if r['success'] else 'no':>3s} "
+        print(f"{name} {'yes' if r['success'] else 'no':>3s} "
               f"{_fmt(r['time_s'], '.3f'):>8s} {_fmt(r['fastest_time_s'], '.3f'):>8s} "
               f"{_fmt(r['bfs_time_s'], '.3f'):>8s} {_fmt(ratio, '.3f'):>6s} "
               f"{_fmt(r['moves'], 'd'):>5s} {_fmt(r['turns'], 'd'):>5s}")
     pct = lambda v: "-" if v is None else f"{100 * v:.1f}%"  # noqa: E731
-    print(f"success {pct(s['success_rate'])} of {s['mazes']}, median ratio to fastest "
+    tried = s["maze_count"] - s["no_route_count"]
+    print(f"success {pct(s['success_rate'])} of {_count(tried, 'maze')}, median ratio to fastest "
           f"{_fmt(s['median_ratio_fastest'], '.4f')}, to BFS {_fmt(s['median_ratio_bfs'], '.4f')}, "
           f"gap closed {pct(s['gap_closed'])}, within 1% {pct(s['within_1pct'])}")
+    if s["no_route_count"]:
+        print(f"left out of the success rate: {_count(s['no_route_count'], 'maze')} with no route "
+              "from the start to the goal")
 
 
 def _picture(path: str, maze: "Maze", row: dict, model: "TimingModel", profile: str) -> None:

@@ -8,10 +8,12 @@ lowering the BFS distance, else a pivot towards a nearer cell) and :class:`Oracl
 
 Per maze: ``maze``, ``success``, ``time_s`` (``None`` when failed), ``fastest_time_s``,
 ``bfs_time_s`` (the BFS route run as fast as the profile allows), ``moves``, ``turns``,
-``program``, ``route`` (cells visited), ``outcome`` (``goal``, ``timeout``). Summary: ``success_rate``,
-``median_ratio_fastest``, ``median_ratio_bfs`` (over successes), ``gap_closed`` =
-sum(t_bfs - t_policy) / sum(t_bfs - t_fastest) over the mazes where BFS is slower than the
-fastest route (a failure counts as t_bfs), and ``within_1pct``.
+``program``, ``route`` (cells visited), ``outcome`` (``goal``, ``timeout``, or ``no_route`` for a
+maze with no route from the start to the goal: the policy is not run there, and ``program``,
+``route`` and every time are ``None``). Summary: ``maze_count``, ``no_route_count``, and over the
+other mazes ``success_rate``, ``median_ratio_fastest``, ``median_ratio_bfs`` (over successes),
+``gap_closed`` = sum(t_bfs - t_policy) / sum(t_bfs - t_fastest) over the mazes where BFS is
+slower than the fastest route (a failure counts as t_bfs), and ``within_1pct``.
 """
 
 from __future__ import annotations
@@ -197,10 +199,19 @@ def evaluate_agent(agent: Agent, mazes: Sequence[Maze], names: Sequence[str], mo
     """``{"mazes": [...], "summary": {...}}`` (names as in the module docstring)."""
     if profile != "pivot":
         raise ValueError(f"the RL sim runs the pivot profile only, not {profile!r}")
-    runs = rollout(agent, mazes, model, max_steps=max_steps)
     refs = list(references) if references is not None else [reference_times(m, model, profile) for m in mazes]
+    # a maze without a route is not a test of the policy: it is not run there (a run would
+    # only time out after max_steps commands of wandering) and is left out of the rates
+    routed = [i for i, (fastest, _) in enumerate(refs) if fastest is not None]
+    runs = dict(zip(routed, rollout(agent, [mazes[i] for i in routed], model, max_steps=max_steps))) if routed else {}
     rows = []
-    for name, maze, run, (fastest, slow) in zip(names, mazes, runs, refs):
+    for i, (name, maze, (fastest, slow)) in enumerate(zip(names, mazes, refs)):
+        if i not in runs:
+            rows.append({"maze": name, "success": False, "outcome": "no_route", "time_s": None,
+                         "fastest_time_s": None, "bfs_time_s": None, "moves": None, "turns": None,
+                         "program": None, "route": None})
+            continue
+        run = runs[i]
         row: dict[str, Any] = {"maze": name, "success": run.success, "outcome": "goal" if run.success else "timeout",
                                "time_s": None, "fastest_time_s": fastest, "bfs_time_s": slow,
                                "moves": None, "turns": None, "program": format_program(run.program),
@@ -213,6 +224,10 @@ def evaluate_agent(agent: Agent, mazes: Sequence[Maze], names: Sequence[str], mo
 
 
 def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The summary of per-maze rows (names as in the module docstring); mazes with no route
+    (``outcome`` ``no_route``) are counted in ``no_route_count`` and left out of every rate."""
+    no_route = [r for r in rows if r.get("outcome") == "no_route"]
+    rows = [r for r in rows if r.get("outcome") != "no_route"]
     n = len(rows)
     ok = [r for r in rows if r["success"]]
     ratio_fastest = [r["time_s"] / r["fastest_time_s"] for r in ok if r["fastest_time_s"]]
@@ -226,8 +241,9 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
             t = r["time_s"] if r["success"] else r["bfs_time_s"]
             saved += r["bfs_time_s"] - t
     within = [r for r in ok if r["fastest_time_s"] and r["time_s"] <= 1.01 * r["fastest_time_s"]]
-    return {"mazes": n, "success_rate": len(ok) / n if n else None,
-            "crash_rate": 0.0, "timeout_rate": (n - len(ok)) / n if n else None,
+    return {"maze_count": n + len(no_route), "no_route_count": len(no_route),
+            "success_rate": len(ok) / n if n else None,
+            "crash_rate": 0.0 if n else None, "timeout_rate": (n - len(ok)) / n if n else None,
             "median_ratio_fastest": statistics.median(ratio_fastest) if ratio_fastest else None,
             "median_ratio_bfs": statistics.median(ratio_bfs) if ratio_bfs else None,
             "gap_closed": saved / gap if gap > 0 else None,

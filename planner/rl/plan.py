@@ -11,31 +11,23 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from planner.errors import NoRouteError, PlannerError
+from planner.errors import NoRouteError
 from planner.fastest import time_program
 from planner.maze import Maze
 from planner.plan import PlanOutcome
+from planner.rl.checkpoint import PolicyError, check_fits, read_meta
 from planner.route import Route
 from planner.rl.evaluate import NetworkAgent
 
 if TYPE_CHECKING:
-    from planner.rl.policy import PolicyMeta
-
-
-class PolicyError(PlannerError, ValueError):
-    """A policy that cannot be used: missing or unreadable file, wrong maze size or profile."""
+    from planner.rl.checkpoint import PolicyMeta
 
 
 def load_agent(policy: str | Path, iterations: int | None = None) -> tuple[NetworkAgent, "PolicyMeta"]:
-    """(NetworkAgent, PolicyMeta) for a shipped policy name or a .pt/.json path."""
-    from planner.rl.policy import load_policy, policy_path
-    path = policy_path(policy)
-    try:
-        network, meta = load_policy(policy, iterations)
-    except FileNotFoundError:
-        raise PolicyError(f"policy {policy!r}: no such shipped policy or file ({path})") from None
-    except (OSError, ValueError, KeyError, RuntimeError) as error:
-        raise PolicyError(f"policy {policy!r}: cannot load {path}: {error}") from None
+    """(NetworkAgent, PolicyMeta) for a shipped policy name or a .pt/.json path; a file that
+    cannot be used is one :class:`PolicyError` naming it and what is wrong with it."""
+    from planner.rl.policy import load_policy
+    network, meta = load_policy(policy, iterations)
     return NetworkAgent(network), meta
 
 
@@ -48,14 +40,12 @@ def plan_rl(maze: Maze, policy: str | Path = "general", *, timing: str | None = 
     from planner.rl.evaluate import rollout
     from planner.timing import load_timing
 
-    agent, meta = load_agent(policy)
+    _, meta = read_meta(policy)  # the JSON only: refuse a misfit before torch is loaded
     profile = profile or meta.profile
     if profile != "pivot":
         raise PolicyError(f"the RL policies run the pivot profile only, not {profile!r}")
-    size = (meta.width, meta.height)
-    if maze.size != size:
-        raise PolicyError(f"policy {policy!r} was trained for {size[0]}x{size[1]} mazes, "
-                          f"not {maze.width}x{maze.height}")
+    check_fits(policy, meta, maze.size)
+    agent, meta = load_agent(policy)
     timing = timing or meta.timing
     model = load_timing(timing)
     known = maze.known()

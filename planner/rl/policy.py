@@ -33,10 +33,8 @@ made it); loaded with ``torch.load(weights_only=True)``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -45,13 +43,14 @@ from torch import nn
 from torch.nn import functional as F
 
 from planner.rl import observation
+# The metadata and the file lookup live in a torch-free module (a command checks a policy's
+# size before importing torch); they are re-exported here under their old names.
+from planner.rl.checkpoint import (FORMAT, FORMAT_VERSION, POLICY_DIR, PolicyError, PolicyMeta,  # noqa: F401
+                                   policy_path, read_meta)
 from planner.rl.sim import N_TURNS, TURN_QUARTERS
 
 MASKED_LOGIT = -1e9
 _NEG = -1e4          # value of "no way there" inside the network (finite: keeps gradients clean)
-FORMAT = "micromouse-rl-policy"
-FORMAT_VERSION = 1
-POLICY_DIR = Path(__file__).with_name("policies")
 
 
 def _inverse_softplus(y: float) -> float:
@@ -213,37 +212,6 @@ class MazePolicy(nn.Module):
 
 # --------------------------------------------------------------------------- checkpoints
 
-@dataclass(frozen=True)
-class PolicyMeta:
-    """What travels with a policy's weights (the JSON beside the state dict)."""
-
-    width: int
-    height: int
-    actions: tuple[str, ...]
-    timing: str
-    profile: str
-    architecture: dict[str, Any]
-    observation: tuple[tuple[str, int, int], ...]
-    reproduce: str = ""
-    training: dict[str, Any] = dataclasses.field(default_factory=dict)
-
-    def as_json(self) -> dict[str, Any]:
-        return {"format": FORMAT, "version": FORMAT_VERSION, "width": self.width, "height": self.height,
-                "actions": list(self.actions), "timing": self.timing, "profile": self.profile,
-                "architecture": self.architecture,
-                "observation": [{"name": n, "offset": o, "length": k} for n, o, k in self.observation],
-                "reproduce": self.reproduce, "training": self.training}
-
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> "PolicyMeta":
-        if data.get("format") != FORMAT:
-            raise ValueError("not a micromouse RL policy (format field)")
-        return cls(int(data["width"]), int(data["height"]), tuple(data["actions"]), str(data["timing"]),
-                   str(data["profile"]), dict(data["architecture"]),
-                   tuple((f["name"], int(f["offset"]), int(f["length"])) for f in data["observation"]),
-                   str(data.get("reproduce", "")), dict(data.get("training") or {}))
-
-
 SEED_FIELDS = ("cell", "heading", "feasible", "lookahead", "walls")
 
 
@@ -317,25 +285,31 @@ def save_policy(policy: nn.Module, meta: PolicyMeta, path: str | Path) -> Path:
     return path
 
 
-def policy_path(name_or_path: str | Path) -> Path:
-    """A shipped policy's file by name (``general``), or the given path (.pt or .json)."""
-    text = str(name_or_path)
-    shipped = POLICY_DIR / f"{text}.pt"
-    if "/" not in text and shipped.is_file():
-        return shipped
-    return Path(text).with_suffix(".pt")
-
-
 def load_policy(name_or_path: str | Path, iterations: int | None = None, *,
                 threads: int | None = 1) -> tuple[Any, PolicyMeta]:
     """Load a policy (state dict with ``weights_only=True``) and its metadata. Sets torch
     to ``threads`` threads (1: two threads on a shared 2-core machine are ~10x slower;
     ``None`` leaves torch's setting alone)."""
+    weights, meta = read_meta(name_or_path)
     if threads is not None:
         torch.set_num_threads(threads)
-    path = policy_path(name_or_path)
-    meta = PolicyMeta.from_json(json.loads(path.with_suffix(".json").read_text(encoding="utf-8")))
-    policy = build_policy(meta, iterations)
-    policy.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+    try:
+        policy = build_policy(meta, iterations)
+    except (TypeError, ValueError) as error:
+        raise PolicyError(f"{weights.with_suffix('.json')}: bad architecture: {error}",
+                          path=str(weights.with_suffix(".json"))) from None
+    try:
+        # any failure of torch's reader (a damaged archive, a pickle weights_only refuses) is the
+        # same fact for the user: this file is not a readable state dict
+        state = torch.load(weights, map_location="cpu", weights_only=True)
+    except Exception as error:  # noqa: BLE001
+        reason = (str(error).strip().splitlines() or [type(error).__name__])[0][:160]
+        raise PolicyError(f"{weights}: cannot be read as a policy checkpoint: {reason}", path=str(weights)) from None
+    try:
+        policy.load_state_dict(state)
+    except Exception:  # noqa: BLE001 (not a dict, other tensors: the weights are not this network's)
+        raise PolicyError(f"{weights}: its weights do not fit its metadata {weights.with_suffix('.json')} "
+                          f"({meta.architecture.get('kind', 'value-iteration-network')}, "
+                          f"{meta.width}x{meta.height}, {len(meta.actions)} actions)", path=str(weights)) from None
     policy.eval()
     return policy, meta
