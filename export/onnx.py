@@ -35,12 +35,14 @@ before any session runs it.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import os
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -184,6 +186,27 @@ def graph_crc32(model: Any) -> int:
     return zlib.crc32(model.graph.SerializeToString()) & 0xFFFFFFFF
 
 
+class _TorchvisionNotes(logging.Filter):
+    """Drops torch's "torchvision is not installed. Skipping torchvision::nms" notes: the
+    exporter's registry lists torchvision's detection ops, which a maze policy never uses, so
+    a user can do nothing about them (every other record passes)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith("torchvision is not installed")
+
+
+@contextlib.contextmanager
+def _without_torchvision_notes() -> Iterator[None]:
+    """The filter above on the one logger that writes those notes, for the export call only."""
+    logger = logging.getLogger("torch.onnx._internal.exporter._registration")
+    note = _TorchvisionNotes()
+    logger.addFilter(note)
+    try:
+        yield
+    finally:
+        logger.removeFilter(note)
+
+
 def export_onnx(policy: Any, meta: Any, path: str | os.PathLike[str], *, logits: bool = True,
                 source: str = "") -> OnnxMeta:
     """Write ``policy`` (a :class:`planner.rl.policy.MazePolicy` with its ``PolicyMeta``) to
@@ -198,7 +221,7 @@ def export_onnx(policy: Any, meta: Any, path: str | os.PathLike[str], *, logits:
     example = torch.zeros(2, policy.slices["previous"].stop)
     batch = torch.export.Dim("batch", min=1)
     buffer = io.BytesIO()
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _without_torchvision_notes():
         warnings.simplefilter("ignore")
         program = torch.onnx.export(graph, (example,), None, input_names=["observation"],
                                     output_names=["action", "logits"] if logits else ["action"],

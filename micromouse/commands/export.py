@@ -48,7 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import load_maze
     from micromouse.output import output_path, print_json, write_failed
-    from planner.rl.plan import PolicyError, load_agent
+    from planner.rl.checkpoint import PolicyError, check_fits, read_meta
+    from planner.rl.plan import load_agent
 
     if args.format in ("table", "program") and not args.maze:
         raise PolicyError(f"--format {args.format} needs --maze (the maze the policy will run)")
@@ -56,17 +57,16 @@ def run(args: argparse.Namespace) -> int:
         raise PolicyError(f"--timing is for --format program only (an {args.format} export has no predicted time)")
     if args.no_logits and args.format != "onnx":
         raise PolicyError("--no-logits is for --format onnx only")
-    agent, meta = load_agent(args.policy)
-    policy: Any = agent.policy
-    meta_: Any = meta
+    _, meta_ = read_meta(args.policy)  # the JSON only: refuse a misfit before torch is loaded
     if meta_.architecture.get("kind") == "mlp" and args.format != "program":
         raise PolicyError(f"policy {args.policy!r} is an mlp (the seed's design): --format {args.format} "
                           "exports the value-iteration network only; --format program works for both")
     maze = load_maze(args.maze) if args.maze else None
-    if maze is not None and maze.size != (meta_.width, meta_.height):
-        raise PolicyError(f"policy {args.policy!r} was trained for {meta_.width}x{meta_.height} mazes, "
-                          f"not {maze.width}x{maze.height} ({args.maze})")
+    if maze is not None:
+        check_fits(args.policy, meta_, maze.size, args.maze)
     target = output_path(args.output, suffixes=SUFFIXES[args.format])
+    agent, meta_ = load_agent(args.policy)
+    policy: Any = agent.policy
     result: dict[str, Any] = {"format": args.format, "output": args.output, "policy": args.policy,
                               "maze": args.maze, "size": [meta_.width, meta_.height],
                               "actions": list(meta_.actions), "timing": meta_.timing, "profile": meta_.profile}
@@ -80,10 +80,25 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(result)
     else:
-        extra = "".join(f", {k} {v}" for k, v in result.items()
-                        if k in ("opset", "table_bytes", "agreement", "time_s") and v is not None)
-        print(f"wrote {args.output}: {args.format}, {len(data)} bytes, crc32 {result['crc32']}{extra}")
+        print(f"wrote {args.output}")
+        print(f"{args.format}: {_human(result, len(data))}")
     return 0
+
+
+def _human(result: dict[str, Any], size: int) -> str:
+    """What was written, for a person: sizes with units, the share as a percentage, times in s."""
+    parts = [f"{size} {'byte' if size == 1 else 'bytes'}", f"crc32 {result['crc32']}"]
+    if result.get("opset") is not None:
+        parts.append(f"opset {result['opset']}")
+    if result.get("table_bytes") is not None:
+        parts.append(f"table {result['table_bytes']} bytes")
+    if result.get("agreement") is not None:
+        parts.append(f"int8 agrees with the float policy on {100 * result['agreement']:.1f}% of states")
+    if result.get("commands") is not None:
+        parts.append(f"{result['commands']} {'command' if result['commands'] == 1 else 'commands'}")
+    if result.get("time_s") is not None:
+        parts.append(f"predicted {result['time_s']:.3f} s ({result['timing']})")
+    return ", ".join(parts)
 
 
 def _write(args: argparse.Namespace, policy: Any, meta: Any, maze: Any, target: Any) -> dict[str, Any]:

@@ -7,6 +7,10 @@ policy (policy.pt + policy.json), the last one, the optimizer state for
 --resume, log.csv, metrics.json, curve.png (success, time ratio, entropy,
 value loss against steps) and TensorBoard scalars when tensorboard is installed. Every
 training option is a flag below (defaults: planner.rl.ppo.Args).
+
+Ctrl-C stops the run and keeps it: the weights as they are go to last.pt (with the optimizer
+state, so --resume OUT goes on from there) and metrics.json says interrupted: true; the exit
+status is 130.
 """
 
 from __future__ import annotations
@@ -14,10 +18,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK
 from micromouse.options import (add_json_argument, add_number_argument, add_profile_argument,
                                 add_timing_argument, integer, number, plain)
+
+if TYPE_CHECKING:
+    from planner.rl.ppo import TrainResult
 
 _SHARED = {"timing", "profile", "reproduce", "tensorboard"}
 
@@ -125,16 +133,58 @@ def _reproduce(args: argparse.Namespace) -> str:
     return " ".join(shlex.quote(w) for w in words)
 
 
+def _check_early(args: argparse.Namespace) -> None:
+    """Refuse what would fail later, before the minutes of generating sets and loading torch:
+    an --out folder that cannot be made, a bad --maze-set or --eval-set, a --resume folder
+    that is not a run's."""
+    from micromouse.output import output_folder
+    from planner.rl.mazesets import MazeSetSpecError, check_spec
+    from planner.rl.ppo import resume_files
+
+    output_folder(args.out)
+    for flag, spec in (("--maze-set", args.maze_set), ("--eval-set", args.eval_set)):
+        try:
+            check_spec(spec)
+        except MazeSetSpecError as error:
+            where = f"part {error.part!r}: " if error.part not in (None, spec.strip()) else ""
+            raise MazeSetSpecError(f"{flag} {spec!r}: {where}{error.reason}") from None
+    if args.resume:
+        resume_files(args.resume)
+
+
+def _check_sizes(mazes: list, paths: list[str], eval_mazes: list, eval_paths: list[str], args: argparse.Namespace) -> None:
+    """One maze size for the whole run (the sim and the network hold one size)."""
+    from planner.rl.mazesets import MazeSetSpecError, parse_spec
+
+    if mazes:
+        size, about = mazes[0].size, paths[0]
+    else:
+        part = parse_spec(args.maze_set)[0]
+        size, about = (part.width, part.height), f"--maze-set {args.maze_set!r}"
+    if not eval_mazes and not mazes:  # evaluated on the generated --eval-set
+        part = parse_spec(args.eval_set)[0]
+        if (part.width, part.height) != size:
+            raise MazeSetSpecError(f"--eval-set {args.eval_set!r} is {part.width}x{part.height}, but {about} is "
+                                   f"{size[0]}x{size[1]}: a run trains and evaluates on mazes of one size "
+                                   "(give an --eval-set of that size)")
+    for maze, path in [*zip(mazes, paths), *zip(eval_mazes, eval_paths)]:
+        if maze.size != size:
+            raise MazeSetSpecError(f"{path} is {maze.width}x{maze.height}, but {about} is {size[0]}x{size[1]}: "
+                                   "a run trains and evaluates on mazes of one size")
+
+
 def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import load_maze
     from micromouse.output import print_json
-    from planner.rl.ppo import Args, train
+    from planner.rl.ppo import Args, TrainingInterrupted, train
 
+    _check_early(args)
     values = {f.name: getattr(args, f.name) for f in _ppo_fields()}
     config = Args(**values, timing=args.timing, profile=args.profile,
                   tensorboard=not args.no_tensorboard, reproduce=_reproduce(args))
-    mazes = [load_maze(p) for p in args.mazes] or None
-    eval_mazes = [load_maze(p) for p in args.eval_maze] or None
+    mazes = [load_maze(p) for p in args.mazes]
+    eval_mazes = [load_maze(p) for p in args.eval_maze]
+    _check_sizes(mazes, args.mazes, eval_mazes, args.eval_maze, args)
     tty = sys.stderr.isatty()
 
     def show(row: dict) -> None:
@@ -147,7 +197,11 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.write(("\r" + text) if tty else (text + "\n"))
         sys.stderr.flush()
 
-    result = train(config, mazes=mazes, eval_mazes=eval_mazes, on_progress=None if args.json else show)
+    try:
+        result = train(config, mazes=mazes or None, eval_mazes=eval_mazes or None,
+                       on_progress=None if args.json else show)
+    except TrainingInterrupted as stop:
+        return _interrupted(args, stop.result, tty)
     if tty and not args.json:
         sys.stderr.write("\n")
     curve = _curve(result.history, config.out)
@@ -158,11 +212,45 @@ def run(args: argparse.Namespace) -> int:
         print(f"best policy: {result.checkpoint}")
         print(f"steps: {m.get('step')}, {m.get('steps_per_s', 0):.0f} steps/s, "
               f"{m.get('minutes', 0):.1f} min")
-        print(f"last eval: success {m.get('eval_success_rate')}, median ratio to fastest "
-              f"{m.get('eval_median_ratio_fastest')}, gap closed {m.get('eval_gap_closed')}")
+        print(f"last eval: success {_pct(m.get('eval_success_rate'))}, median ratio to fastest "
+              f"{_num(m.get('eval_median_ratio_fastest'))}, gap closed {_pct(m.get('eval_gap_closed'))}")
         if curve:
             print(f"learning curve: {curve}")
     return EXIT_OK
+
+
+def _pct(value: float | None) -> str:
+    """A share as a percentage with one decimal (``-`` when there is none)."""
+    return "-" if value is None or value != value else f"{100 * value:.1f}%"
+
+
+def _num(value: float | None) -> str:
+    """A ratio to three decimals (``-`` when there is none)."""
+    return "-" if value is None or value != value else f"{value:.3f}"
+
+
+def _interrupted(args: argparse.Namespace, result: "TrainResult", tty: bool) -> int:
+    """Ctrl-C: say where the run's last checkpoint and metrics are; exit status 130."""
+    from micromouse.exit_codes import EXIT_INTERRUPTED
+    from micromouse.output import print_json
+    from pathlib import Path
+
+    if tty and not args.json:
+        sys.stderr.write("\n")
+    m = result.metrics
+    print(f"micromouse: interrupted after {m.get('step', 0)} of {args.total_steps} steps", file=sys.stderr)
+    if args.json:
+        print_json({"policy": result.checkpoint or None, "curve": None, "metrics": m})
+        return EXIT_INTERRUPTED
+    metrics = Path(args.out) / "metrics.json"
+    if result.last_checkpoint:
+        print(f"wrote {result.last_checkpoint} (the last checkpoint: --resume {args.out} goes on from it)")
+    else:
+        print("no checkpoint yet: interrupted before the first update")
+    print(f"wrote {metrics}")
+    if result.checkpoint:
+        print(f"best policy: {result.checkpoint}")
+    return EXIT_INTERRUPTED
 
 
 def _curve(history: list[dict], out: str) -> str:

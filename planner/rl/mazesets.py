@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from planner.errors import NoRouteError
+from planner.errors import InvalidMazeError, NoRouteError, PlannerError
 from planner.maze import Maze, WallState
 from planner.generate import MAZE_KINDS, generate
 from planner.rl.sim import MazeTables, action_times
@@ -31,8 +31,13 @@ from planner.commands import Command
 from planner.timing import Straight, TimingModel, replace_params
 
 
-class MazeSetSpecError(ValueError):
-    """A maze set spec that does not parse."""
+class MazeSetSpecError(PlannerError, ValueError):
+    """A maze set spec that does not parse, or names mazes that cannot be generated;
+    ``part`` is the part of the spec at fault (``None``: the whole spec), ``reason`` what is wrong."""
+
+    def __init__(self, reason: str, *, part: str | None = None) -> None:
+        self.reason, self.part = reason, part
+        super().__init__(reason if part is None else f"maze set part {part!r}: {reason}")
 
 
 @dataclass(frozen=True)
@@ -45,15 +50,41 @@ class SetPart:
 
 
 def parse_spec(spec: str) -> tuple[SetPart, ...]:
+    """The parts of ``spec`` (``kind[:fraction]@WxH*count`` joined by ``+``), syntax only."""
     parts = []
     for text in spec.split("+"):
         match = re.fullmatch(r"\s*([a-z-]+)(?::([0-9.]+))?@(\d+)x(\d+)\*(\d+)\s*", text)
         if not match or match[1] not in (*MAZE_KINDS, "open"):
-            raise MazeSetSpecError(f"maze set part {text!r}: expected kind[:fraction]@WxH*count "
-                                   f"with kind one of {', '.join(MAZE_KINDS)}, open")
-        parts.append(SetPart(match[1], int(match[3]), int(match[4]), int(match[5]),
-                             float(match[2]) if match[2] else 0.5))
+            raise MazeSetSpecError(f"expected kind[:fraction]@WxH*count with kind one of "
+                                   f"{', '.join(MAZE_KINDS)}, open", part=text.strip())
+        try:
+            fraction = float(match[2]) if match[2] else 0.5
+        except ValueError:
+            raise MazeSetSpecError(f"{match[2]!r} is not a number", part=text.strip()) from None
+        parts.append(SetPart(match[1], int(match[3]), int(match[4]), int(match[5]), fraction))
     return tuple(parts)
+
+
+def check_spec(spec: str, *, contest: bool = True) -> tuple[SetPart, ...]:
+    """The parts of ``spec``, each checked before any maze is drawn: a count of at least one,
+    a fraction in [0, 1], a size the generators make, and one size for the whole set (the
+    sim steps mazes of one size). Raises :class:`MazeSetSpecError` naming the part."""
+    parts = parse_spec(spec)
+    for part, text in zip(parts, spec.split("+")):
+        text = text.strip()
+        if part.count < 1:
+            raise MazeSetSpecError("the count must be at least 1", part=text)
+        if not 0.0 <= part.braid_fraction <= 1.0:
+            raise MazeSetSpecError(f"the fraction must be between 0 and 1, not {part.braid_fraction:g}",
+                                   part=text)
+        try:  # one draw per part: the generators' own checks of size and kind
+            _draw(part, 0, contest)
+        except InvalidMazeError as error:
+            raise MazeSetSpecError(str(error), part=text) from None
+    sizes = sorted({f"{p.width}x{p.height}" for p in parts})
+    if len(sizes) > 1:
+        raise MazeSetSpecError(f"every part must have the same size, not {', '.join(sizes)}")
+    return parts
 
 
 def time_disagrees(maze: Maze, model: TimingModel, profile: str = "pivot") -> bool:
@@ -69,7 +100,7 @@ def generate_set(spec: str, *, seed: int, contest: bool = True, model: TimingMod
     ``model``) that share of each part is redrawn until time and distance disagree."""
     mazes: list[Maze] = []
     next_seed = seed
-    for part in parse_spec(spec):
+    for part in check_spec(spec, contest=contest):
         want_disagree = int(round(part.count * disagree_share))
         for i in range(part.count):
             draws = max_draws if i < want_disagree else 1
@@ -163,5 +194,5 @@ def time_tables(actions: Sequence[Command], model: TimingModel, *, spread: float
     return np.stack([action_times(actions, m) for m in randomised_models(model, spread, count, seed=seed)])
 
 
-__all__ = ["Curriculum", "MazeSetSpecError", "NoRouteError", "SetPart", "difficulty", "generate_set",
+__all__ = ["Curriculum", "MazeSetSpecError", "NoRouteError", "SetPart", "check_spec", "difficulty", "generate_set",
            "parse_spec", "randomised_models", "time_disagrees", "time_tables"]

@@ -19,7 +19,10 @@ effect), with minibatches grouped by maze so each plan is computed once per mini
 
 Checkpoints: ``<out>/policy.pt`` (best by evaluation) and ``<out>/last.pt`` state dicts with
 their JSON metadata, ``<out>/train_state.pt`` (optimizer state dict and counters, for
-``resume``), ``<out>/log.csv``. All loaded with ``weights_only=True``.
+``resume``), ``<out>/log.csv``, ``<out>/metrics.json``. All loaded with ``weights_only=True``.
+A KeyboardInterrupt (Ctrl-C) saves the weights as they are as ``last.pt`` (with
+``train_state.pt``, so ``resume`` goes on) and ``metrics.json`` with ``interrupted: true``,
+then raises :class:`TrainingInterrupted`.
 """
 
 from __future__ import annotations
@@ -93,6 +96,33 @@ class TrainResult:
     metrics: dict[str, Any]
     history: list[dict[str, Any]] = field(default_factory=list)
     checkpoint: str = ""
+    interrupted: bool = False
+    last_checkpoint: str = ""
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C (KeyboardInterrupt) during :func:`train`, after the run folder was given the
+    last checkpoint (the weights when interrupted, for ``resume``) and ``metrics.json`` with
+    ``interrupted: true``; ``result`` says where they are."""
+
+    def __init__(self, result: TrainResult) -> None:
+        super().__init__("training interrupted")
+        self.result = result
+
+
+@dataclass
+class _Progress:
+    """What an interrupted run saves, filled in as the run builds it (the counters after
+    every finished update)."""
+
+    policy: Any = None
+    meta: Any = None
+    optimizer: Any = None
+    global_step: int = 0
+    update: int = 0
+    history: list[dict[str, Any]] = field(default_factory=list)
+    checkpoints: "_Checkpoints | None" = None
+    files: list[Any] = field(default_factory=list)
 
 
 def gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, next_value: np.ndarray,
@@ -136,14 +166,23 @@ class _Checkpoints:
 
         from planner.rl.policy import save_policy
 
-        save_policy(policy, meta, self.out / "last.pt")
-        torch.save({"optimizer": optimizer.state_dict(), "global_step": global_step, "update": update},
-                   self.out / "train_state.pt")
+        self.save_last(policy, meta, optimizer, global_step, update)
         if self.best_score is None or score > self.best_score:
             self.best_score, self.evals_since_best = score, 0
             self.best_path = str(save_policy(policy, meta, self.out / "policy.pt"))
         else:
             self.evals_since_best += 1
+
+    def save_last(self, policy: Any, meta: Any, optimizer: Any, global_step: int, update: int) -> str:
+        """The last checkpoint (weights and optimizer state, what ``resume`` reads); its path."""
+        import torch
+
+        from planner.rl.policy import save_policy
+
+        path = save_policy(policy, meta, self.out / "last.pt")
+        torch.save({"optimizer": optimizer.state_dict(), "global_step": global_step, "update": update},
+                   self.out / "train_state.pt")
+        return str(path)
 
     def patience_spent(self, patience: int) -> bool:
         """Early stopping: ``patience`` evaluations (0 = never) without a better one."""
@@ -154,16 +193,100 @@ def _finish_run(out: Path, history: list[dict[str, Any]], best_path: str, global
                 started: float) -> TrainResult:
     """The run's metrics (the last evaluation, the best checkpoint, speed), also in metrics.json."""
     metrics = dict(history[-1]) if history else {}
-    metrics["best_checkpoint"] = best_path
-    metrics["steps_per_s"] = global_step / max(time.monotonic() - started, 1e-9)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1, default=str) + "\n", encoding="utf-8")
-    return TrainResult(metrics, history, best_path)
+    last = str(out / "last.pt") if (out / "last.pt").is_file() else ""
+    metrics.update(best_checkpoint=best_path, last_checkpoint=last, interrupted=False,
+                   steps_per_s=global_step / max(time.monotonic() - started, 1e-9))
+    _write_metrics(out, metrics)
+    return TrainResult(metrics, history, best_path, last_checkpoint=last)
+
+
+def _write_metrics(out: Path, metrics: dict[str, Any]) -> None:
+    """``metrics.json``, strict JSON: a figure not measured (NaN) is ``null``."""
+    finite = {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in metrics.items()}
+    (out / "metrics.json").write_text(json.dumps(finite, indent=1, default=str, allow_nan=False) + "\n",
+                                      encoding="utf-8")
+
+
+def _save_interrupted(out: Path, progress: _Progress, started: float) -> TrainResult:
+    """An interrupted run's folder: the weights as they are (with the optimizer state and the
+    finished updates' counters, so ``resume`` goes on from here) and metrics.json: the last
+    evaluation's figures, the steps done and ``interrupted: true``."""
+    for file in progress.files:
+        file.close()
+    last = ""
+    if progress.policy is not None and progress.optimizer is not None:
+        checkpoints = progress.checkpoints or _Checkpoints(out)
+        last = checkpoints.save_last(progress.policy, progress.meta, progress.optimizer,
+                                     progress.global_step, progress.update)
+    best = progress.checkpoints.best_path if progress.checkpoints is not None else ""
+    metrics = dict(progress.history[-1]) if progress.history else {}
+    minutes = (time.monotonic() - started) / 60
+    metrics.update(step=progress.global_step, update=progress.update, minutes=minutes, best_checkpoint=best,
+                   last_checkpoint=last, interrupted=True,
+                   steps_per_s=progress.global_step / max(60 * minutes, 1e-9))
+    _write_metrics(out, metrics)
+    return TrainResult(metrics, progress.history, best, interrupted=True, last_checkpoint=last)
+
+
+def resume_files(folder: str | Path) -> tuple[Path, Path]:
+    """(last.pt, train_state.pt) of the run folder ``folder``; a :class:`PolicyError` naming
+    the folder when it is not one (checked before any work)."""
+    from planner.rl.checkpoint import PolicyError
+
+    root = Path(folder)
+    if not root.is_dir():
+        raise PolicyError(f"--resume {folder}: no such folder (give the --out folder of an earlier run)",
+                          path=str(folder))
+    files = root / "last.pt", root / "train_state.pt"
+    for file in files:
+        if not file.is_file():
+            raise PolicyError(f"--resume {folder}: no {file.name} there (not the --out folder of a "
+                              "micromouse train run, or one stopped before its first checkpoint)", path=str(folder))
+    return files
+
+
+def _resume(folder: str | Path, policy: Any, optimizer: Any) -> tuple[int, int]:
+    """Load a run folder's last weights and optimizer state into ``policy`` and ``optimizer``;
+    returns (global step, update). One :class:`PolicyError` for a file that does not fit."""
+    import torch
+
+    from planner.rl.checkpoint import PolicyError
+
+    weights, state_path = resume_files(folder)
+    try:
+        policy.load_state_dict(torch.load(weights, weights_only=True))
+    except Exception:  # noqa: BLE001 (unreadable, or another network's tensors: the same fact)
+        raise PolicyError(f"{weights}: its weights do not fit this run (another architecture, maze size "
+                          "or damaged file)", path=str(weights)) from None
+    try:
+        state = torch.load(state_path, weights_only=True)
+        optimizer.load_state_dict(state["optimizer"])
+        return int(state["global_step"]), int(state["update"])
+    except Exception:  # noqa: BLE001
+        raise PolicyError(f"{state_path}: not a training state that fits this run", path=str(state_path)) from None
 
 
 def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequence[Maze] | None = None,
           on_progress: Callable[[dict[str, Any]], None] | None = None) -> TrainResult:
     """Train a policy; ``mazes`` (e.g. one explored contest maze) replaces ``args.maze_set``,
-    ``eval_mazes`` the held-apart ``args.eval_set``. Returns metrics; writes ``args.out``."""
+    ``eval_mazes`` the held-apart ``args.eval_set``. Returns metrics; writes ``args.out``.
+
+    On KeyboardInterrupt the run folder keeps the last checkpoint and metrics.json, and
+    :class:`TrainingInterrupted` (a KeyboardInterrupt) is raised with the result."""
+    started = time.monotonic()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    progress = _Progress()
+    try:
+        return _train(args, mazes, eval_mazes, on_progress, out, started, progress)
+    except KeyboardInterrupt:
+        raise TrainingInterrupted(_save_interrupted(out, progress, started)) from None
+
+
+def _train(args: Args, mazes: Sequence[Maze] | None, eval_mazes: Sequence[Maze] | None,
+           on_progress: Callable[[dict[str, Any]], None] | None, out: Path, started: float,
+           progress: _Progress) -> TrainResult:
+    """:func:`train`'s work, filling ``progress`` in as it goes."""
     import torch
     from planner.rl import observation
     from planner.rl.evaluate import NetworkAgent, evaluate_agent, reference_times
@@ -177,9 +300,6 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
-    started = time.monotonic()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
 
     model = load_timing(args.timing)
     train_mazes = list(mazes) if mazes else generate_set(args.maze_set, seed=args.seed, model=model,
@@ -212,21 +332,19 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
                       {"args": asdict(args), "train_mazes": len(train_mazes), "eval_mazes": len(held)})
     policy = build_policy(meta)
     if args.architecture == "mlp":
-        return _train_mlp(args, policy, meta, sim, pool, held, held_refs, model, out, started, rng, on_progress)
+        return _train_mlp(args, policy, meta, sim, pool, held, held_refs, model, out, started, rng, on_progress,
+                          progress)
     optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
-    global_step, update = 0, 0
-    if args.resume:
-        resume = Path(args.resume)
-        policy.load_state_dict(torch.load(resume / "last.pt", weights_only=True))
-        state = torch.load(resume / "train_state.pt", weights_only=True)
-        optimizer.load_state_dict(state["optimizer"])
-        global_step, update = int(state["global_step"]), int(state["update"])
+    global_step, update = _resume(args.resume, policy, optimizer) if args.resume else (0, 0)
+    progress.policy, progress.meta, progress.optimizer = policy, meta, optimizer
+    progress.global_step, progress.update = global_step, update
 
     writer = None
     if args.tensorboard:
         try:
             from torch.utils.tensorboard import SummaryWriter
             writer = SummaryWriter(str(out / "tb"))
+            progress.files.append(writer)
         except ImportError:
             writer = None
 
@@ -257,13 +375,14 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
         v = v_all[torch.as_tensor(ids), torch.as_tensor(h), torch.as_tensor(y), torch.as_tensor(x)]
         return (policy.value_scale * v + policy.value_bias).detach().numpy()
 
-    history: list[dict[str, Any]] = []
-    checkpoints = _Checkpoints(out)
+    history: list[dict[str, Any]] = progress.history
+    checkpoints = progress.checkpoints = _Checkpoints(out)
     stats: dict[str, float] = {}
     episode_times: list[float] = []
     episode_success: list[float] = []
     log_path = out / "log.csv"
     log_file = log_path.open("a" if args.resume else "w", newline="", encoding="utf-8")
+    progress.files.append(log_file)
     log: csv.DictWriter | None = None
     total_updates = max(1, args.total_steps // (n_envs * n_steps))
 
@@ -355,6 +474,7 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(policy.parameters(), args.max_grad_norm)
                 optimizer.step()
+        progress.global_step, progress.update = global_step, update
         explained = 1 - np.var(b_ret - b_val) / (np.var(b_ret) + 1e-12)
         stats = {"policy_loss": pg_loss.item(), "value_loss": v_loss.item(), "entropy": ent.item(),
                  "approx_kl": float(np.mean(kls)), "clipfrac": float(np.mean(clipfracs)),
@@ -398,7 +518,7 @@ def train(args: Args, *, mazes: Sequence[Maze] | None = None, eval_mazes: Sequen
 
 def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Sequence[Maze],
                held_refs: Sequence[Any], model: Any, out: Path, started: float, rng: np.random.Generator,
-               on_progress: Callable[[dict[str, Any]], None] | None) -> TrainResult:
+               on_progress: Callable[[dict[str, Any]], None] | None, progress: _Progress) -> TrainResult:
     """Plain masked PPO for :class:`planner.rl.policy.MlpPolicy` on the flat observation
     (the seed's design): same masking, valid-only entropy and truncation bootstrap as the
     VIN loop, shuffled minibatches of steps; evaluation, checkpoints and log as there."""
@@ -407,12 +527,9 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
     from planner.rl.evaluate import NetworkAgent, evaluate_agent
 
     optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
-    global_step, update = 0, 0
-    if args.resume:
-        policy.load_state_dict(torch.load(Path(args.resume) / "last.pt", weights_only=True))
-        state = torch.load(Path(args.resume) / "train_state.pt", weights_only=True)
-        optimizer.load_state_dict(state["optimizer"])
-        global_step, update = int(state["global_step"]), int(state["update"])
+    global_step, update = _resume(args.resume, policy, optimizer) if args.resume else (0, 0)
+    progress.policy, progress.meta, progress.optimizer = policy, meta, optimizer
+    progress.global_step, progress.update = global_step, update
     static = observation.maze_features(pool)
     n_envs, n_steps, n_actions = args.num_envs, args.num_steps, sim.n_actions
     width, height = pool.size
@@ -422,12 +539,13 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
     acts = np.zeros((n_steps, n_envs), np.int64)
     logps, values, rewards, dones = (np.zeros((n_steps, n_envs)) for _ in range(4))
     total_updates = max(1, args.total_steps // (n_envs * n_steps))
-    history: list[dict[str, Any]] = []
-    checkpoints = _Checkpoints(out)
+    history: list[dict[str, Any]] = progress.history
+    checkpoints = progress.checkpoints = _Checkpoints(out)
     episode_times: list[float] = []
     episode_success: list[float] = []
     held_names = [f"eval{i}" for i in range(len(held))]
     log_file = (out / "log.csv").open("a" if args.resume else "w", newline="", encoding="utf-8")
+    progress.files.append(log_file)
     log: csv.DictWriter | None = None
 
     def out_of_budget() -> bool:
@@ -500,6 +618,7 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(policy.parameters(), args.max_grad_norm)
                 optimizer.step()
+        progress.global_step, progress.update = global_step, update
         b_val = values.reshape(-1)
         explained = 1 - np.var(returns.reshape(-1) - b_val) / (np.var(returns.reshape(-1)) + 1e-12)
         stats = {"policy_loss": pg_loss.item(), "value_loss": v_loss.item(), "entropy": ent.item(),
