@@ -89,6 +89,7 @@ TRAIN_CASES = {
     "resume folder without a run": (["{six}", "--resume", "{folder}"], "no last.pt"),
     "maze file missing": (["{folder}/missing.txt"], "missing.txt: no such file"),
     "eval maze of another size": (["{six}", "--eval-maze", "{ok16}"], "16x16"),
+    "maze with no route": (["{closed6}"], "closed6.txt: no route from the start to the goal"),
 }
 
 
@@ -145,6 +146,10 @@ def test_an_interrupted_train_keeps_its_checkpoint_and_metrics_and_resumes(files
                   "--max-updates", "3", *TINY, "--json")
     assert resumed.code == 0, resumed.err
     assert resumed.json()["metrics"]["step"] == 192 and resumed.json()["metrics"]["interrupted"] is False
+    done = cli("train", files["six"], "--out", tmp_path / "again", "--resume", tmp_path / "on",
+               "--total-steps", "128", *TINY)
+    assert done.code == 2 and "already did 3 updates" in one_line(done.err)
+    assert not (tmp_path / "again" / "policy.pt").exists()
 
 
 def test_train_interrupted_before_any_evaluation_prints_its_partial_json(files, tmp_path, monkeypatch) -> None:
@@ -227,6 +232,17 @@ def test_a_policy_of_another_size_is_refused_before_torch_is_loaded(files, tmp_p
                               timeout=120)
         assert done.stdout.split()[-2:] == ["2", "False"], (argv, done.stdout, done.stderr)
         assert "6x6" in one_line(done.stderr) and "32x32" in done.stderr
+
+
+def test_plan_rl_on_a_maze_with_no_route_says_so_without_running_the_policy(files, monkeypatch) -> None:
+    import planner.rl.evaluate
+
+    def no_rollout(*args, **kwargs):
+        raise AssertionError("the policy was run on a maze with no route")
+
+    monkeypatch.setattr(planner.rl.evaluate, "rollout", no_rollout)
+    result = cli("plan", files["closed6"], "--planner", "rl", "--policy", files["policy"])
+    assert result.code == 2 and "no route from start (0, 0)" in one_line(result.err)
 
 
 def test_evaluate_leaves_out_mazes_of_another_size_and_names_them(files) -> None:

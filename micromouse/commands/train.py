@@ -173,6 +173,20 @@ def _check_sizes(mazes: list, paths: list[str], eval_mazes: list, eval_paths: li
                                    "a run trains and evaluates on mazes of one size")
 
 
+def _check_routes(mazes: list, paths: list[str]) -> None:
+    """A training maze must have a route: on one without, every episode times out and
+    nothing is learnt (an evaluation maze without one is reported as no_route instead)."""
+    from planner.errors import NoRouteError
+    from planner.search import bfs
+
+    for maze, path in zip(mazes, paths):
+        try:
+            bfs(maze)
+        except NoRouteError:
+            raise NoRouteError("no route from the start to the goal through its known walls: "
+                               "nothing to train on", path=path) from None
+
+
 def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import load_maze
     from micromouse.output import print_json
@@ -182,18 +196,18 @@ def run(args: argparse.Namespace) -> int:
     values = {f.name: getattr(args, f.name) for f in _ppo_fields()}
     config = Args(**values, timing=args.timing, profile=args.profile,
                   tensorboard=not args.no_tensorboard, reproduce=_reproduce(args))
-    mazes = [load_maze(p) for p in args.mazes]
-    eval_mazes = [load_maze(p) for p in args.eval_maze]
+    mazes = [load_maze(p).known() for p in args.mazes]
+    eval_mazes = [load_maze(p).known() for p in args.eval_maze]
     _check_sizes(mazes, args.mazes, eval_mazes, args.eval_maze, args)
+    _check_routes(mazes, args.mazes)
     tty = sys.stderr.isatty()
 
     def show(row: dict) -> None:
         done = min(1.0, row["step"] / max(row["total_steps"], 1))
         bar = "#" * int(30 * done) + "." * (30 - int(30 * done))
         text = (f"train [{bar}] {row['step']}/{row['total_steps']} steps, eval success "
-                f"{100 * (row['eval_success_rate'] or 0):.0f}%, mean time "
-                f"{row['eval_mean_time_s'] or float('nan'):.3f} s, ratio to fastest "
-                f"{row['eval_median_ratio_fastest'] or float('nan'):.3f}")
+                f"{_pct(row['eval_success_rate'])}, mean time {_num(row['eval_mean_time_s'])} s, "
+                f"ratio to fastest {_num(row['eval_median_ratio_fastest'])}")
         sys.stderr.write(("\r" + text) if tty else (text + "\n"))
         sys.stderr.flush()
 
@@ -210,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         m = result.metrics
         print(f"best policy: {result.checkpoint}")
-        print(f"steps: {m.get('step')}, {m.get('steps_per_s', 0):.0f} steps/s, "
+        print(f"steps: {m.get('step', 0)}, {m.get('steps_per_s', 0):.0f} steps/s, "
               f"{m.get('minutes', 0):.1f} min")
         print(f"last eval: success {_pct(m.get('eval_success_rate'))}, median ratio to fastest "
               f"{_num(m.get('eval_median_ratio_fastest'))}, gap closed {_pct(m.get('eval_gap_closed'))}")

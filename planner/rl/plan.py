@@ -14,9 +14,10 @@ from typing import TYPE_CHECKING
 from planner.errors import NoRouteError
 from planner.fastest import time_program
 from planner.maze import Maze
-from planner.plan import PlanOutcome
+from planner.plan import PlanOutcome, no_route_reason
 from planner.rl.checkpoint import PolicyError, check_fits, read_meta
 from planner.route import Route
+from planner.search import bfs
 from planner.rl.evaluate import NetworkAgent
 
 if TYPE_CHECKING:
@@ -45,10 +46,14 @@ def plan_rl(maze: Maze, policy: str | Path = "general", *, timing: str | None = 
     if profile != "pivot":
         raise PolicyError(f"the RL policies run the pivot profile only, not {profile!r}")
     check_fits(policy, meta, maze.size)
+    known = maze.known()
+    try:  # a maze without a route is said so at once, as every planner says it
+        bfs(known)
+    except NoRouteError:
+        raise NoRouteError(no_route_reason(maze, profile)) from None
     agent, meta = load_agent(policy)
     timing = timing or meta.timing
     model = load_timing(timing)
-    known = maze.known()
     run = rollout(agent, [known], model, max_steps=max_steps)[0]
     if not run.success:
         raise NoRouteError(f"policy {policy!r} did not reach the goal within {max_steps} commands")

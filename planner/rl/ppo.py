@@ -245,6 +245,18 @@ def resume_files(folder: str | Path) -> tuple[Path, Path]:
     return files
 
 
+def _left_to_train(args: Args, update: int, steps_per_update: int) -> None:
+    """Refuse a resumed run that has nothing left to do (it would write no checkpoint)."""
+    from planner.rl.checkpoint import PolicyError
+
+    total_updates = max(1, args.total_steps // steps_per_update)
+    if update >= total_updates or (args.max_updates and update >= args.max_updates):
+        limit = (f"--total-steps {args.total_steps} is {total_updates} update{'' if total_updates == 1 else 's'} "
+                 f"of {steps_per_update} steps" if update >= total_updates else f"--max-updates is {args.max_updates}")
+        raise PolicyError(f"--resume {args.resume}: that run already did {update} updates, and {limit}: "
+                          "nothing is left to train (give more)", path=args.resume)
+
+
 def _resume(folder: str | Path, policy: Any, optimizer: Any) -> tuple[int, int]:
     """Load a run folder's last weights and optimizer state into ``policy`` and ``optimizer``;
     returns (global step, update). One :class:`PolicyError` for a file that does not fit."""
@@ -336,6 +348,8 @@ def _train(args: Args, mazes: Sequence[Maze] | None, eval_mazes: Sequence[Maze] 
                           progress)
     optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
     global_step, update = _resume(args.resume, policy, optimizer) if args.resume else (0, 0)
+    if args.resume:
+        _left_to_train(args, update, args.num_envs * args.num_steps)
     progress.policy, progress.meta, progress.optimizer = policy, meta, optimizer
     progress.global_step, progress.update = global_step, update
 
@@ -528,6 +542,8 @@ def _train_mlp(args: Args, policy: Any, meta: Any, sim: Any, pool: Any, held: Se
 
     optimizer = torch.optim.Adam(policy.parameters(), lr=args.learning_rate, eps=1e-5)
     global_step, update = _resume(args.resume, policy, optimizer) if args.resume else (0, 0)
+    if args.resume:
+        _left_to_train(args, update, args.num_envs * args.num_steps)
     progress.policy, progress.meta, progress.optimizer = policy, meta, optimizer
     progress.global_step, progress.update = global_step, update
     static = observation.maze_features(pool)
