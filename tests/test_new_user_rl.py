@@ -245,6 +245,14 @@ def test_plan_rl_on_a_maze_with_no_route_says_so_without_running_the_policy(file
     assert result.code == 2 and "no route from start (0, 0)" in one_line(result.err)
 
 
+def test_export_program_on_a_maze_with_no_route_names_the_maze(files, tmp_path) -> None:
+    closed = str(files["closed6"])
+    result = cli("export", files["policy"], "--format", "program", "--maze", closed, "-o", tmp_path / "p.prog",
+                 "--json")
+    assert result.code == 2 and result.json()["file"] == closed
+    assert result.json()["error"].startswith(f"{closed}: no route from start")
+
+
 def test_evaluate_leaves_out_mazes_of_another_size_and_names_them(files) -> None:
     policy, six, ok16 = files["policy"], str(files["six"]), str(files["ok16"])
     result = cli("evaluate", policy, six, ok16, "--json")

@@ -46,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from micromouse.inputs import load_maze
+    from micromouse.inputs import about_maze, load_maze
     from micromouse.output import output_path, print_json, write_failed
     from planner.rl.checkpoint import PolicyError, check_fits, read_meta
     from planner.rl.plan import load_agent
@@ -71,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
                               "maze": args.maze, "size": [meta_.width, meta_.height],
                               "actions": list(meta_.actions), "timing": meta_.timing, "profile": meta_.profile}
     try:
-        result.update(_write(args, policy, meta_, maze, target))
+        with about_maze(args.maze or ""):  # a no-route from the rollout names the maze file
+            result.update(_write(args, policy, meta_, maze, target))
     except OSError as error:
         raise write_failed(args.output, error) from None
     data = target.read_bytes()
