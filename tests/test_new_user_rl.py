@@ -111,6 +111,8 @@ def test_train_refuses_bad_input_in_one_line_before_any_work(case, files, tmp_pa
     as_json = cli("train", *argv, "--json")
     assert as_json.code == 2 and set(as_json.json()) == {"error", "file"}
     assert expected in as_json.json()["error"]
+    if case in ("maze file missing", "eval maze of another size", "maze with no route"):
+        assert as_json.json()["file"] and as_json.json()["file"] in as_json.json()["error"]
 
 
 # --------------------------------------------------------------------------- train: Ctrl-C

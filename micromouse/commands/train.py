@@ -170,7 +170,7 @@ def _check_sizes(mazes: list, paths: list[str], eval_mazes: list, eval_paths: li
     for maze, path in [*zip(mazes, paths), *zip(eval_mazes, eval_paths)]:
         if maze.size != size:
             raise MazeSetSpecError(f"{path} is {maze.width}x{maze.height}, but {about} is {size[0]}x{size[1]}: "
-                                   "a run trains and evaluates on mazes of one size")
+                                   "a run trains and evaluates on mazes of one size", path=path)
 
 
 def _check_routes(mazes: list, paths: list[str]) -> None:

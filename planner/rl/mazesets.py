@@ -33,10 +33,11 @@ from planner.timing import Straight, TimingModel, replace_params
 
 class MazeSetSpecError(PlannerError, ValueError):
     """A maze set spec that does not parse, or names mazes that cannot be generated;
-    ``part`` is the part of the spec at fault (``None``: the whole spec), ``reason`` what is wrong."""
+    ``part`` is the part of the spec at fault (``None``: the whole spec), ``reason`` what is
+    wrong, ``path`` a maze file at odds with the set (``None`` when none is)."""
 
-    def __init__(self, reason: str, *, part: str | None = None) -> None:
-        self.reason, self.part = reason, part
+    def __init__(self, reason: str, *, part: str | None = None, path: str | None = None) -> None:
+        self.reason, self.part, self.path = reason, part, path
         super().__init__(reason if part is None else f"maze set part {part!r}: {reason}")
 
 
