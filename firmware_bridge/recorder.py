@@ -17,7 +17,7 @@ from typing import Any
 from export.program import Program
 from planner.commands import Command
 from planner.fastest import command_steps, lattice_open, start_pose
-from planner.maze import Maze
+from planner.maze import Maze, cell_text
 from planner.telemetry import TelemetryRow, TelemetryWriter, telemetry_path
 from planner.timing import MotionContext, TimingModel, try_duration
 from protocol.config import POSE_UNKNOWN, TELEMETRY_CRASHED, walls_letters
@@ -168,7 +168,7 @@ class TelemetryRecorder:
                 x, y, _ = pose
                 return f", after cell ({(x - 1) // 2}, {(y - 1) // 2})" if x % 2 and y % 2 else ""
         if self.maze is not None and index == 0:
-            return f", at the start cell {self.maze.start}"
+            return f", at the start cell {cell_text(self.maze.start)}"
         return ""
 
     def close(self) -> None:

@@ -6,17 +6,7 @@ One way to write a cell in every command's human output, ``(7,7)``, never a Pyth
 
 from __future__ import annotations
 
-from typing import Iterable
-
-
-def cell(xy: tuple[int, int]) -> str:
-    """``(x,y)``: how every command prints a cell."""
-    return f"({xy[0]},{xy[1]})"
-
-
-def cells(xys: Iterable[tuple[int, int]]) -> str:
-    """The cells sorted, space-separated: ``(7,7) (7,8) (8,7) (8,8)``."""
-    return " ".join(cell(xy) for xy in sorted(xys))
+from planner.maze import cell_text as cell, cells_text as cells  # one spelling, planner's messages too
 
 
 def plural(count: int, word: str, many: str | None = None) -> str:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.formats import ParsedMaze, read_maze_file
-from planner.maze import Cell, Heading, Maze, WallState
+from planner.maze import Cell, Heading, Maze, WallState, cell_text, cells_text
 from planner.problems import (NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL, START_NOT_ENCLOSED,
                               UNKNOWN_BOUNDARY, UNKNOWN_WALLS, Problem)
 from planner.search import reachable_cells
@@ -78,11 +78,6 @@ def posts_without_wall(maze: Maze) -> tuple[Post, ...]:
     return tuple(sorted(posts))
 
 
-def _cells_text(cells: tuple[Cell, ...], limit: int = 4) -> str:
-    shown = ", ".join(f"({x}, {y})" for x, y in cells[:limit])
-    return shown + (f" and {len(cells) - limit} more" if len(cells) > limit else "")
-
-
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
@@ -107,7 +102,7 @@ def check_maze(parsed: ParsedMaze, *, rules: str | None = None) -> tuple[Problem
             count = _count_boundary(maze, state)
             problems.append(Problem(code, f"{_plural(count, 'outer wall')} "
                                           f"{'is' if count == 1 else 'are'} "
-                                          f"{word}, at {_cells_text(cells)}", cells))
+                                          f"{word}, at {cells_text(cells, limit=4)}", cells))
     if maze.has_unknown_walls():
         h, v = maze.horizontal_array(), maze.vertical_array()
         count = int((h == WallState.UNKNOWN).sum() + (v == WallState.UNKNOWN).sum())
@@ -120,17 +115,17 @@ def check_maze(parsed: ParsedMaze, *, rules: str | None = None) -> tuple[Problem
     if posts:
         problems.append(Problem(POST_WITHOUT_WALL,
                                 f"{_plural(len(posts), 'post')} without a wall, at the south-west "
-                                f"corner of {_cells_text(posts)}", posts))
+                                f"corner of {cells_text(posts, limit=4)}", posts))
     open_sides = [d for d in Heading if maze.is_open(maze.start, d)]
     if len(open_sides) > 1:
         problems.append(Problem(START_NOT_ENCLOSED,
-                                f"start cell {maze.start} is open on "
+                                f"start cell {cell_text(maze.start)} is open on "
                                 f"{len(open_sides)} sides ({''.join(d.letter for d in open_sides)})"
                                 ", not walled on three", (maze.start,)))
     if not reachable_cells(maze) & maze.goals:
         goals = tuple(sorted(maze.goals))
-        problems.append(Problem(NO_ROUTE, f"no route from start {maze.start} to the goal "
-                                          f"{_cells_text(goals)} through known-open walls",
+        problems.append(Problem(NO_ROUTE, f"no route from start {cell_text(maze.start)} to the goal "
+                                          f"{cells_text(goals, limit=4)} through known-open walls",
                                 (maze.start, *goals)))
     return tuple(problems)
 

@@ -36,7 +36,7 @@ from planner.commands import Command, Op, count_turns, merge_straights, turn_deg
 from planner.errors import InvalidMazeError, NoRouteError, TimingModelError
 from planner.lattice import (DIRS, Pose, command_steps, lattice_open, route_of, start_pose,
                              trace)
-from planner.maze import Cell, Heading, Maze, WallState
+from planner.maze import Cell, Heading, Maze, WallState, cell_text, cells_text
 from planner.profiles import Profile, get_profile
 from planner.program import ProgramTiming, time_program
 from planner.route import Route
@@ -334,7 +334,7 @@ class _Graph:
                                  return_predecessors=True, min_only=True)
         best = int(terminal[np.argmin(dist[terminal])]) if len(terminal) else -1
         if best < 0 or not np.isfinite(dist[best]):
-            raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
+            raise NoRouteError(f"no route from start {cell_text(maze.start)} to the goal {cells_text(maze.goals)} "
                                f"with the {self.profile.name} profile")
         back = memoryview(pred)  # plain ints per step, no numpy scalars
         path = [best]
@@ -948,7 +948,7 @@ def _solve_compiled(maze: Maze, model: TimingModel, profile: Profile) -> Fastest
         tb.piv_turn, tb.piv_w, tb.rest, tb.stop_w, tb.str_dst, tb.str_w, tb.str_op,
         tb.diagonal_straights)
     if not len(path):
-        raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)} "
+        raise NoRouteError(f"no route from start {cell_text(maze.start)} to the goal {cells_text(maze.goals)} "
                            f"with the {profile.name} profile")
     states = path.tolist()
     moves = _kernel_moves(model, profile)

@@ -12,7 +12,7 @@ from typing import Any
 
 from planner.commands import Command, count_turns, format_program, turn_degrees
 from planner.errors import NoRouteError, PlanOptionError
-from planner.maze import Maze
+from planner.maze import Maze, cell_text, cells_text
 from planner.route import Route
 
 PLANNERS = ("bfs", "dijkstra", "fastest", "rl")
@@ -96,13 +96,13 @@ def no_route_reason(maze: Maze, profile: str | None = None) -> str:
     try:
         search.bfs(maze.known())
     except NoRouteError:
-        text = (f"no route from start {maze.start} to the goal {sorted(maze.goals)} through "
+        text = (f"no route from start {cell_text(maze.start)} to the goal {cells_text(maze.goals)} through "
                 "known-open walls")
         if maze.has_unknown_walls():
             text += " (unknown walls are taken as walls)"
         return text
     return (f"the {profile or DEFAULT_PROFILE} profile's commands cannot run any route from "
-            f"start {maze.start} to the goal {sorted(maze.goals)}")
+            f"start {cell_text(maze.start)} to the goal {cells_text(maze.goals)}")
 
 
 def plan(maze: Maze, planner: str, *, timing: str | None = None, profile: str | None = None,

@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 from planner.errors import InvalidMazeError, NoRouteError
-from planner.maze import Cell, Heading, Maze, WallState
+from planner.maze import Cell, Heading, Maze, WallState, cell_text, cells_text
 from planner.route import Route
 
 StepCost = Callable[[Cell, Heading], float]
@@ -105,7 +105,7 @@ def _search(maze: Maze, step_cost: StepCost | np.ndarray | None, turn_cost: floa
     cost = _csgraph_dijkstra(csr_matrix((weight, (source, target)), shape=(n, n)), indices=start)
     best = cost[goal_states].min()
     if not np.isfinite(best):
-        raise NoRouteError(f"no route from start {maze.start} to the goal {sorted(maze.goals)}")
+        raise NoRouteError(f"no route from start {cell_text(maze.start)} to the goal {cells_text(maze.goals)}")
     # Second pass over the edges on some cheapest route: fewest turns, then fewest moves.
     tolerance = 1e-9 * max(1.0, float(best))
     tight = np.isfinite(cost[source]) & (cost[source] + weight <= cost[target] + tolerance)

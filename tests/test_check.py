@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from hypothesis import given, settings
 
 from planner.check import CheckReport, check_maze, posts_without_wall
@@ -71,7 +72,7 @@ def test_no_route_is_reported_with_start_and_goals() -> None:
     assert NO_ROUTE in codes(problems)
     no_route = next(p for p in problems if p.code == NO_ROUTE)
     assert no_route.cells[0] == (0, 0)
-    assert "no route from start (0, 0)" in no_route.message
+    assert "no route from start (0,0)" in no_route.message
 
 
 def test_start_not_enclosed() -> None:
@@ -121,3 +122,19 @@ def test_start_heading_never_faces_out_through_an_open_boundary() -> None:
     assert maze.start_heading == Heading.EAST
     problems = check_maze(ParsedMaze(maze, "text"))
     assert codes(problems) == [OPEN_BOUNDARY, START_NOT_ENCLOSED]
+
+
+def test_no_route_messages_write_cells_as_every_command_does() -> None:
+    from planner.errors import NoRouteError
+    from planner.maze import cells_text
+    from planner.plan import no_route_reason, plan
+
+    maze = Maze.empty(4, 4).with_walls([((0, 0), Heading.NORTH, WallState.WALL),
+                                        ((0, 0), Heading.EAST, WallState.WALL)])
+    reason = no_route_reason(maze)
+    assert f"start (0,0) to the goal {cells_text(maze.goals)}" in reason and "[" not in reason
+    for planner in ("bfs", "fastest"):
+        with pytest.raises(NoRouteError) as info:
+            plan(maze, planner, timing="classic")
+        assert "[" not in str(info.value) and "(0,0)" in str(info.value)
+    assert cells_text([(2, 1), (1, 2), (1, 1)], limit=2) == "(1,1) (1,2) and 1 more"

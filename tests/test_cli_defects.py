@@ -125,10 +125,10 @@ def test_no_route_names_the_file_the_same_way_in_every_command(tmp_path, capsys)
     save_maze(shut, path)
     assert main(["plan", str(path)]) == 2
     plan_line = capsys.readouterr().err.strip()
-    assert plan_line.startswith(f"micromouse: {path}: no route from start (0, 0)")
+    assert plan_line.startswith(f"micromouse: {path}: no route from start (0,0)")
     assert main(["compare", str(path)]) == 1
     out = capsys.readouterr().out
-    assert f"{path}: no route from start (0, 0)" in out
+    assert f"{path}: no route from start (0,0)" in out
     assert plan_line.split(f"{path}: ", 1)[1] in out
 
 

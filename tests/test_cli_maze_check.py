@@ -131,7 +131,7 @@ def test_no_route_is_reported(tmp_path, capsys) -> None:
     path = tmp_path / "walled.txt"
     path.write_text(walled)
     assert main(["maze", "check", str(path)]) == EXIT_PROBLEMS
-    assert "  no-route: no route from start (0, 0)" in capsys.readouterr().out
+    assert "  no-route: no route from start (0,0)" in capsys.readouterr().out
 
 
 def test_module_entry_point_shows_no_traceback(files) -> None:

@@ -18,7 +18,9 @@ from pathlib import Path
 
 import pytest
 
-torch = pytest.importorskip("torch")
+from requirements import need_module
+
+torch = need_module("torch")
 torch.set_num_threads(1)
 
 from export_policies import saved, seeded_policy  # noqa: E402
@@ -244,7 +246,7 @@ def test_plan_rl_on_a_maze_with_no_route_says_so_without_running_the_policy(file
 
     monkeypatch.setattr(planner.rl.evaluate, "rollout", no_rollout)
     result = cli("plan", files["closed6"], "--planner", "rl", "--policy", files["policy"])
-    assert result.code == 2 and "no route from start (0, 0)" in one_line(result.err)
+    assert result.code == 2 and "no route from start (0,0)" in one_line(result.err)
 
 
 def test_export_program_on_a_maze_with_no_route_names_the_maze(files, tmp_path) -> None:
@@ -342,7 +344,7 @@ def test_human_output_rounds_its_numbers(files, tmp_path) -> None:
 # --------------------------------------------------------------------------- ONNX notes
 
 def test_onnx_export_prints_no_torchvision_note(files, tmp_path, capfd) -> None:
-    pytest.importorskip("onnxscript")
+    need_module("onnxscript")
     source = logging.getLogger("torch.onnx._internal.exporter._registration")
     seen: list[str] = []
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from planner.errors import InvalidMazeError, MazeFormatError
 from planner.formats.common import MazeWriteError
-from planner.maze import MAX_SIZE, Cell, Maze, WallState, classic_goals
+from planner.maze import MAX_SIZE, Cell, Maze, WallState, cell_text, classic_goals
 
 POSTS = "o+"
 WRITE_POST = "o"
@@ -141,7 +141,7 @@ def dump_text(maze: Maze) -> bytes:
     goals = maze.goals
     classic = goals == classic_goals(maze.width, maze.height)
     if maze.start in goals and not classic:
-        raise MazeWriteError(f"the text format cannot mark start cell {maze.start} as a goal "
+        raise MazeWriteError(f"the text format cannot mark start cell {cell_text(maze.start)} as a goal "
                                "too (it holds one mark per cell)")
     marked = frozenset() if classic and maze.start in goals else goals
     h = maze.horizontal_array()
