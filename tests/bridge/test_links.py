@@ -133,4 +133,5 @@ def test_plan_writes_a_program_file_that_stream_reads(tmp_path, monkeypatch, cap
     assert main(["stream", "out/run.prog", "--port", EMU, "--json", "--no-log"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["program"] == file.program.text and result["predicted_s"] == file.predicted_s
-    assert main(["plan", str(MAZE), "-o", "/nonexistent-folder/run.prog"]) == 2
+    assert main(["plan", str(MAZE), "-o", "/proc/no-such-folder/run.prog"]) == 2
+    assert "cannot create its folder /proc/no-such-folder" in capsys.readouterr().err
