@@ -24,6 +24,7 @@ Query options (all optional but ``maze``):
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from typing import Any
@@ -32,11 +33,19 @@ from urllib.parse import parse_qs, urlsplit
 from firmware_bridge.emulator import Emulator, EmulatorConfig, load_truth
 from firmware_bridge.errors import BadLinkURL, PortLost
 from firmware_bridge.links.base import Link
+from protocol.frames import MAX_WIRE
 
 _INT = ("seed", "baud", "stream_capacity", "rx_capacity", "program_capacity", "telemetry")
 _FLOAT = ("faults", "speed", "resets", "latency", "rx_rate")
 _STR = ("maze", "truth", "unplug", "version", "sensors")
 KNOWN = _INT + _FLOAT + _STR
+#: the range of each numeric option (None: open); NaN and infinities are refused too. A board
+#: at 0 baud, with no stream buffer or an RX ring smaller than one frame cannot run at all.
+RANGES: dict[str, tuple[float | None, float | None]] = {
+    "seed": (0, None), "baud": (50, 12_000_000), "stream_capacity": (1, 65535),
+    "rx_capacity": (MAX_WIRE, 65535), "program_capacity": (16, 1 << 20), "telemetry": (0, 1),
+    "faults": (0, 1), "speed": (0, 1e6), "resets": (0, None), "latency": (0, 10),
+    "rx_rate": (1, None)}
 
 
 def parse_emu_url(channel: str) -> dict[str, Any]:
@@ -61,6 +70,13 @@ def parse_emu_url(channel: str) -> dict[str, Any]:
                 options[key] = value
         except ValueError:
             raise BadLinkURL(f"{channel}: emu:// option {key}={value!r} is not a number") from None
+        if key in RANGES:
+            low, high = RANGES[key]
+            number = options[key]
+            if not math.isfinite(number) or (low is not None and number < low) or (high is not None and number > high):
+                show = (lambda v: str(int(v))) if key in _INT else (lambda v: f"{v:g}")
+                span = f"{show(low)}..{show(high)}" if high is not None else f">= {show(low)}"
+                raise BadLinkURL(f"{channel}: emu:// option {key}={value} is outside {span}")
     if "maze" not in options or not options["maze"]:
         raise BadLinkURL(f"{channel}: emu:// needs maze=FILE")
     if not 0 <= options.get("faults", 0.0) < 1:

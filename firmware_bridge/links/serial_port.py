@@ -48,6 +48,14 @@ class SerialLink(Link):
         kwargs: dict[str, object] = {"baudrate": self.baud, "timeout": 0, "write_timeout": 2.0}
         if not _is_url(self.channel) and os.name == "posix" and self._exclusive:
             kwargs["exclusive"] = True
+        if _is_url(self.channel):
+            from urllib.parse import urlsplit
+
+            try:
+                urlsplit(self.channel).port   # pyserial's own message for a bad one is obscure
+            except ValueError:
+                raise PortError(f"cannot open port {self.channel}: the port must be a number in "
+                                "1..65535") from None
         try:
             self._port = serial.serial_for_url(self.channel, **kwargs)
         except (serial.SerialException, OSError, ValueError) as error:

@@ -22,6 +22,7 @@ import tty
 from typing import Callable
 
 from firmware_bridge.emulator import Emulator
+from firmware_bridge.errors import PortError
 
 
 class _Endpoint:
@@ -40,10 +41,22 @@ class _Endpoint:
         pass
 
 
+def _link_error(message: str, path: str) -> PortError:
+    """The one-line error of a ``--link`` path that cannot be made, naming the path."""
+    error = PortError(message)
+    error.path = path   # type: ignore[attr-defined]  # the CLI's --json "file"
+    return error
+
+
 class PtyEndpoint(_Endpoint):
     """The master end of a raw pty pair; :attr:`path` is the slave to hand to clients."""
 
     def __init__(self, link_path: str | None = None) -> None:
+        if link_path and os.path.lexists(link_path) and not os.path.islink(link_path):
+            # only a link of ours is replaced: never delete a user's file or folder
+            what = "folder" if os.path.isdir(link_path) else "file"
+            raise _link_error(f"cannot make {link_path} a link to the pty: a {what} is there "
+                              "(name a new path, or remove it)", link_path)
         self.master, self.slave = os.openpty()
         for fd in (self.master, self.slave):
             tty.setraw(fd, termios.TCSANOW)
@@ -54,9 +67,17 @@ class PtyEndpoint(_Endpoint):
         self.path = os.ttyname(self.slave)
         self.link_path = link_path
         if link_path:
-            if os.path.lexists(link_path):
-                os.unlink(link_path)
-            os.symlink(self.path, link_path)
+            try:
+                if os.path.lexists(link_path):
+                    os.unlink(link_path)
+                os.symlink(self.path, link_path)
+            except OSError as error:
+                self.link_path = None
+                self.close()
+                folder = os.path.dirname(link_path) or "."
+                why = (f"no folder {folder}" if error.errno == errno.ENOENT and not os.path.isdir(folder)
+                       else error.strerror or str(error))
+                raise _link_error(f"cannot make {link_path} a link to the pty: {why}", link_path) from None
 
     def fileno(self) -> int:
         return self.master

@@ -20,9 +20,13 @@ class TcpLink(Link):
     def __init__(self, channel: str, *, baud: int | None = None, connect_timeout: float = 3.0) -> None:
         super().__init__(channel, baud=baud)
         parts = urlsplit(channel)
-        if not parts.hostname or not parts.port:
+        try:
+            port = parts.port
+        except ValueError:   # not a number, or outside 0..65535
+            raise BadLinkURL(f"{channel}: the TCP port must be a number in 1..65535") from None
+        if not parts.hostname or not port:
             raise BadLinkURL(f"{channel}: expected tcp://HOST:PORT")
-        self.address = (parts.hostname, parts.port)
+        self.address = (parts.hostname, port)
         self._timeout = connect_timeout
         self._sock: socket.socket | None = None
         self._open()

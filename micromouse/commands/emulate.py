@@ -39,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-telemetry", action="store_true",
                         help="send no telemetry (the downlink then carries only acks and status)")
     add_number_argument(parser, "--seconds", kind=number(0, 1e6), default=None, metavar="S",
-                        help="stop after S seconds (default: until Ctrl-C)")
+                        help="stop after S seconds (0: start, print the port and stop: a check that "
+                             "it can serve; default: until Ctrl-C)")
     add_json_argument(parser)
     parser.set_defaults(func=run)
 
@@ -58,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 <= args.faults < 1:
         raise BadLinkURL("--faults must be in 0..1")
+    if args.link and not args.pty:
+        raise BadLinkURL(f"--link {args.link}: makes a link to the pty, so it needs --pty")
     maze = load_maze(args.maze)
     config = EmulatorConfig(seed=args.seed, baud=args.baud, faults=args.faults, resets=args.resets,
                             rx_rate=args.rx_rate, program_capacity=args.program_capacity,

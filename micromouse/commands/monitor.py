@@ -18,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                             description=plain(__doc__))
     add_board_arguments(parser)
     add_number_argument(parser, "--seconds", kind=number(0, 1e6), default=None, metavar="S",
-                        help="stop after S seconds of link time (default: until Ctrl-C)")
+                        help="stop after S seconds of link time (0: connect and stop: a check that "
+                             "the board answers; default: until Ctrl-C)")
     parser.set_defaults(func=run)
 
 
