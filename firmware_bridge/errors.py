@@ -58,3 +58,12 @@ class BadResumeFile(BridgeError, ValueError):
     def __init__(self, message: str, *, path: str = "") -> None:
         super().__init__(message)
         self.path = path or None
+
+
+class BadFlashFile(BridgeError, ValueError):
+    """An ``emu://`` flash file (``flash=FILE``) that cannot be read or written, or is not a
+    flash image (``firmware_bridge/flash_file.py``)."""
+
+    def __init__(self, message: str, *, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path or None

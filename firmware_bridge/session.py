@@ -437,6 +437,10 @@ class Session:
                 return     # the board says it dropped that many (its transmit queue was full)
             self.step()
 
+    def reported(self, source: int) -> int:
+        """Commands of ``source`` (0 stream, 1 program) whose telemetry arrived, logged or not."""
+        return len({i for s, i, _ in self._seen if s == source})
+
     def _telemetry_dropped(self) -> int:
         """status.telemetry_dropped of the latest status heard (0 before any)."""
         return int(self.status.telemetry_dropped) if self.status is not None else 0
@@ -476,7 +480,7 @@ class Session:
             self._pump_until(lambda: self.status is not None, timeout=2.0, what="the board's status")
             program_crc = self.status.program_crc
             if not program_crc:
-                raise RunFailedError(f"{self.link.channel} has no stored program (flash one first)")
+                raise RunFailedError(self._no_program(None))
         if self.recorder is not None:
             self.recorder.begin("program", program, offset=0)
         self._progress_total = len(program) if program is not None else 0
@@ -490,9 +494,25 @@ class Session:
         if self.watch.crash is not None:
             self._await_crash_row()
             raise self._crashed(program, 0)
+        if self.watch.run_done == "failed: no_program":
+            raise RunFailedError(self._no_program(program_crc))
         if self.watch.run_done != "finished":
             raise RunFailedError(f"run on {self.link.channel} {self.watch.run_done}")
         return self.stats
+
+    def _no_program(self, wanted: int | None) -> str:
+        """Why a run was refused for want of the program: the board holds none, or another."""
+        held = self.status.program_crc if self.status is not None else 0
+        if held and wanted is not None and held != wanted:
+            what = (f"{self.link.channel} holds another program (CRC 0x{held:08x}), not this one "
+                    f"(CRC 0x{wanted:08x}): store it first with `micromouse flash PROGRAM --port PORT`")
+        else:
+            what = (f"{self.link.channel} holds no program: store one first with "
+                    "`micromouse flash PROGRAM --port PORT`")
+        if getattr(self.link, "backend", "") == "emu" and not getattr(self.link, "flash_path", None):
+            what += ("; an emu:// board starts erased in every command, so name a file that keeps "
+                     "its flash between commands: emu://?maze=FILE&flash=board.flash")
+        return what
 
     def monitor(self, seconds: float | None = None) -> SessionStats:
         """Listen for ``seconds`` (None: until Ctrl-C), reporting telemetry as it arrives."""

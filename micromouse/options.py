@@ -52,7 +52,8 @@ def add_port_arguments(parser: argparse.ArgumentParser, *, required: bool = True
     """``--port`` (a device path, a pyserial URL or ``emu://...``) and ``--baud``."""
     parser.add_argument("--port", metavar="PORT", required=required,
                         help="serial device (/dev/ttyUSB0, COM3), a pyserial URL "
-                             "(socket://host:port) or emu://?maze=FILE for the emulator")
+                             "(socket://host:port) or emu://?maze=FILE for the emulator "
+                             "(&flash=FILE keeps its stored program between commands)")
     parser.add_argument("--baud", type=BAUD, default=None, metavar="RATE",
                         help=f"line rate in baud, {BAUD.range_text} (default: 115200; for "
                              "emu:// the emulator's own)")

@@ -19,6 +19,9 @@ Query options (all optional but ``maze``):
                    any of front, left, right, back, comma-separated (reported in telemetry)
 ``version``        the protocol version the board claims (to test a mismatch)
 ``unplug``         ``T:S``: the board's cable is out from T to T+S seconds of link time
+``flash``          a file that keeps the board's program store between processes (created
+                   when missing: an erased store; format in ``firmware_bridge/flash_file.py``),
+                   so ``micromouse flash`` then ``micromouse run`` work as on a real board
 =================  ====================================================================
 """
 
@@ -37,13 +40,13 @@ from protocol.frames import MAX_WIRE
 
 _INT = ("seed", "baud", "stream_capacity", "rx_capacity", "program_capacity", "telemetry")
 _FLOAT = ("faults", "speed", "resets", "latency", "rx_rate")
-_STR = ("maze", "truth", "unplug", "version", "sensors")
+_STR = ("maze", "truth", "unplug", "version", "sensors", "flash")
 KNOWN = _INT + _FLOAT + _STR
 #: the range of each numeric option (None: open); NaN and infinities are refused too. A board
 #: at 0 baud, with no stream buffer or an RX ring smaller than one frame cannot run at all.
 RANGES: dict[str, tuple[float | None, float | None]] = {
     "seed": (0, None), "baud": (50, 12_000_000), "stream_capacity": (1, 65535),
-    "rx_capacity": (MAX_WIRE, 65535), "program_capacity": (16, 1 << 20), "telemetry": (0, 1),
+    "rx_capacity": (MAX_WIRE, 65535), "program_capacity": (1, 1 << 20), "telemetry": (0, 1),
     "faults": (0, 1), "speed": (0, 1e6), "resets": (0, None), "latency": (0, 10),
     "rx_rate": (1, None)}
 
@@ -138,6 +141,24 @@ class EmuLink(Link):
         self._unplug = self.options.get("unplug")
         self._plugged = True
         self.closed = False
+        self.flash_path: str | None = self.options.get("flash") or None
+        self._flashed: bytes | None = None     # the program store as the flash file has it
+        if self.flash_path is not None:
+            from firmware_bridge.flash_file import load_flash
+
+            image = load_flash(self.flash_path, capacity=self.emulator.config.program_capacity)
+            self.emulator.mcu.program, self.emulator.mcu.program_crc = image.program, image.crc
+            self._flashed = self.emulator.mcu.program
+
+    def _keep_flash(self) -> None:
+        """Write the program store to the flash file when a commit changed it."""
+        mcu = self.emulator.mcu
+        if self.flash_path is None or mcu.program is self._flashed:
+            return
+        from firmware_bridge.flash_file import FlashImage, save_flash
+
+        save_flash(self.flash_path, FlashImage(mcu.program, mcu.program_crc))
+        self._flashed = mcu.program
 
     @property
     def virtual(self) -> bool:
@@ -174,6 +195,7 @@ class EmuLink(Link):
         deadline = now + max(0.0, timeout)
         while True:
             chunks = self.emulator.to_host(now)
+            self._keep_flash()
             if chunks:
                 data = b"".join(c for _, c in chunks)
                 self.bytes_read += len(data)
@@ -213,4 +235,6 @@ class EmuLink(Link):
         self.emulator.to_host(now)  # bytes sent while the cable was out are gone
 
     def close(self) -> None:
+        if not self.closed:
+            self._keep_flash()
         self.closed = True

@@ -37,8 +37,9 @@ def run(args: argparse.Namespace) -> int:
         finally:
             bar.close()
         result = summary(args, session, loaded)
-        result["commands_executed"] = max(result["commands_executed"], result["telemetry_rows"])
-        report(args, result, f"ran the stored program on {args.port}: {result['telemetry_rows']} commands "
+        result["commands_executed"] = max(result["commands_executed"], result["telemetry_rows"],
+                                          session.reported(1))
+        report(args, result, f"ran the stored program on {args.port}: {result['commands_executed']} commands "
                              f"reported, measured {result['measured_s']:.2f} s"
                              + (f"; telemetry: {result['telemetry']}" if result["telemetry"] else ""))
         return EXIT_OK

@@ -137,7 +137,7 @@ def test_a_program_larger_than_the_store_is_refused_before_upload(board_factory)
 def test_a_refused_run_is_one_clear_failure(board_factory):
     board = board_factory()
     session = Session(board.link)
-    with pytest.raises(RunFailedError, match="failed: no_program"):
+    with pytest.raises(RunFailedError, match="holds no program: store one first with `micromouse flash"):
         session.run_stored(program_crc=0x12345678, timeout=5.0)
 
 

@@ -88,7 +88,7 @@ def test_seconds_0_starts_and_stops(capsys):
     (f"emu://?maze={MAZE}&speed=nan", "speed=nan is outside"),
     (f"emu://?maze={MAZE}&stream_capacity=0", "stream_capacity=0 is outside"),
     (f"emu://?maze={MAZE}&rx_capacity=10", "rx_capacity=10 is outside"),
-    (f"emu://?maze={MAZE}&program_capacity=-1", "program_capacity=-1 is outside 16..1048576"),
+    (f"emu://?maze={MAZE}&program_capacity=-1", "program_capacity=-1 is outside 1..1048576"),
     (f"emu://?maze={MAZE}&latency=-1", "latency=-1 is outside"),
     ("/dev/nope", "/dev/nope not found"),
 ])
@@ -100,3 +100,91 @@ def test_a_bad_port_is_one_line_and_json(capsys, command, port, words):
     captured = capsys.readouterr()
     out = json.loads(captured.out)
     assert set(out) >= {"error", "file"} and words in out["error"]
+
+
+# ---- 2. run with no program; an emu:// board's flash kept in a file -------------------------
+
+def _program_file(tmp_path, text="F1 R L", name="p.prog"):
+    from export.program import Program, ProgramFile, maze_digest, save_program_file
+    from planner.formats import load_maze
+
+    path = tmp_path / name
+    save_program_file(path, ProgramFile(Program.from_text(text), str(MAZE), maze_digest(load_maze(MAZE))))
+    return path
+
+
+def test_run_on_an_empty_board_says_flash_it_first(capsys, tmp_path):
+    program = _program_file(tmp_path)
+    for argv in (["run", str(program)], ["run"]):
+        line = one_line(capsys, argv + ["--port", EMU, "--no-log"])
+        assert "holds no program" in line and "micromouse flash" in line and "no_program" not in line
+        assert "flash=" in line     # an emu:// board without a flash file: how to keep one
+
+
+def test_flash_then_run_in_two_processes_with_a_flash_file(capsys, tmp_path):
+    from firmware_bridge.flash_file import load_flash
+    from export.program import load_program_file
+
+    program = _program_file(tmp_path)
+    state = tmp_path / "out" / "board.flash"
+    port = f"{EMU}&flash={state}"
+    assert main(["flash", str(program), "--port", port, "--json"]) == 0
+    stored = json.loads(capsys.readouterr().out)
+    assert state.exists() and not state.with_name("board.flash.tmp").exists()
+    image = load_flash(state)
+    code = load_program_file(program).program
+    assert image.program == code.to_bytes() and image.crc == code.crc32 and stored["program_crc"] == f"0x{code.crc32:08x}"
+    assert main(["run", str(program), "--port", port, "--no-log", "--json"]) == 0   # a new board, same flash
+    ran = json.loads(capsys.readouterr().out)
+    assert ran["commands_executed"] == len(code) == 3
+    assert main(["run", "--port", port, "--no-log", "--json"]) == 0                # the board's own CRC
+    other = _program_file(tmp_path, "F1 L R", "other.prog")
+    line = one_line(capsys, ["run", str(other), "--port", port, "--no-log"])
+    assert "holds another program" in line and f"0x{code.crc32:08x}" in line and "micromouse flash" in line
+
+
+def test_an_interrupted_flash_file_write_keeps_the_old_image(tmp_path, monkeypatch):
+    import os
+
+    from firmware_bridge.errors import BadFlashFile
+    from firmware_bridge.flash_file import FlashImage, load_flash, save_flash
+    from protocol.frames import crc32
+
+    path = tmp_path / "board.flash"
+    old = FlashImage(bytes([0x81]), crc32(bytes([0x81])))
+    save_flash(path, old)
+
+    def power_cut(src, dst):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(os, "replace", power_cut)
+    with pytest.raises(BadFlashFile, match="cannot write the flash file"):
+        save_flash(path, FlashImage(bytes([0x80]), crc32(bytes([0x80]))))
+    monkeypatch.undo()
+    assert load_flash(path) == old
+
+
+@pytest.mark.parametrize("damage, words", [
+    (lambda data: data[:20], "truncated"),
+    (lambda data: b"XXXX" + data[4:], "not b'MMEF'"),
+    (lambda data: data[:16] + bytes([data[16] ^ 1]) + data[17:], "damaged"),
+    (lambda data: data[:4] + b"\x02" + data[5:], "format 2"),
+])
+def test_a_bad_flash_file_is_one_line_naming_it(capsys, tmp_path, damage, words):
+    program = _program_file(tmp_path)
+    state = tmp_path / "board.flash"
+    assert main(["flash", str(program), "--port", f"{EMU}&flash={state}"]) == 0
+    capsys.readouterr()
+    state.write_bytes(damage(state.read_bytes()))
+    assert main(["run", "--port", f"{EMU}&flash={state}", "--no-log", "--json"]) == 2
+    out = json.loads(capsys.readouterr().out)
+    assert out["file"] == str(state) and words in out["error"]
+
+
+def test_a_flash_file_larger_than_the_board_is_refused(capsys, tmp_path):
+    program = _program_file(tmp_path, " ".join(["L", "R"] * 20))
+    state = tmp_path / "board.flash"
+    assert main(["flash", str(program), "--port", f"{EMU}&flash={state}"]) == 0
+    capsys.readouterr()
+    line = one_line(capsys, ["run", "--port", f"{EMU}&flash={state}&program_capacity=16", "--no-log"])
+    assert str(state) in line and "program_capacity" in line
