@@ -67,3 +67,40 @@ class BadFlashFile(BridgeError, ValueError):
     def __init__(self, message: str, *, path: str = "") -> None:
         super().__init__(message)
         self.path = path or None
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during a session request, with what is known then (a KeyboardInterrupt, so code
+    that knows only Ctrl-C still sees one; not a BridgeError: it exits 130, not 2).
+
+    ``request``: ``stream``, ``run``, ``flash`` or ``monitor``; ``executed``: commands the board
+    confirmed executed (stream: program commands, counted from 0, so ``--from``'s too; run and
+    monitor: commands whose telemetry arrived); ``total``: the program's commands (None when
+    unknown); ``stop_confirmed``: the board confirmed the stop sent on Ctrl-C (None: no stop
+    was sent, the mouse was not driven); ``stored``: flash only, the board had committed the
+    program before the interrupt. ``str()`` is the one line a user reads."""
+
+    def __init__(self, request: str, *, executed: int = 0, total: int | None = None,
+                 stop_confirmed: bool | None = None, stored: bool = False) -> None:
+        self.request = request
+        self.executed = executed
+        self.total = total
+        self.stop_confirmed = stop_confirmed
+        self.stored = stored
+        super().__init__(self.line())
+
+    def line(self) -> str:
+        if self.request == "flash":
+            what = ("interrupted after the board stored the program" if self.stored else
+                    "interrupted during the upload: the board keeps its previous program "
+                    "(flash again to store this one)")
+        elif self.request == "monitor":
+            what = f"interrupted after {self.executed} telemetry records"
+        else:
+            of = f" of {self.total}" if self.total is not None else ""
+            what = f"interrupted after {self.executed}{of} commands"
+        if self.stop_confirmed is True:
+            what += "; the mouse's stop was confirmed"
+        elif self.stop_confirmed is False:
+            what += "; the mouse's stop was NOT confirmed (it stops by itself when the host is silent)"
+        return what

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from export.program import Program
-from firmware_bridge.errors import BridgeError, Crashed
+from firmware_bridge.errors import BridgeError, Crashed, Interrupted
 from planner.commands import Command
 from planner.explore.explorer import (ExploreConfig, ExploreResult, ExploreState, Phase, advance,
                                       begin, finish, step_commands)
@@ -149,6 +149,9 @@ def search_over_link(session: Any, maze: Maze, strategy: Strategy, config: Explo
             session.stream(_program(commands))
         except Crashed:
             crashed = True
+        except Interrupted as interrupt:   # counted over the whole search, not this batch
+            raise Interrupted("explore", executed=session.stats.commands_executed,
+                              stop_confirmed=interrupt.stop_confirmed) from None
         index = base
         for decision, step in batch:
             index += len(step)

@@ -36,8 +36,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from export.program import Program
-from firmware_bridge.errors import (BadResumeFile, BridgeError, Crashed, NoAnswer, PortLost,
-                                    ProgramTooLarge, RunFailedError)
+from firmware_bridge.errors import (BadResumeFile, BridgeError, Crashed, Interrupted, NoAnswer,
+                                    PortLost, ProgramTooLarge, RunFailedError)
 from firmware_bridge.links.base import Link
 from firmware_bridge.recorder import TelemetryRecorder
 from protocol import messages as M
@@ -351,8 +351,9 @@ class Session:
         ``resume``: continue the stream an earlier process left (its resume file) instead:
         the board says how far it got, and the stream goes on from exactly there (``first``
         is then ignored). Raises Crashed when the mouse hits a wall; Ctrl-C stops the mouse,
-        then re-raises. With a ``resume_path`` the resume file follows the stream, and is
-        removed once every command ran."""
+        then raises Interrupted (commands executed, whether the stop was confirmed). With a
+        ``resume_path`` the resume file follows the stream, and is removed once every command
+        ran."""
         if resume is not None:
             if (resume.program_crc, resume.program_length) != (program.crc32, len(program)):
                 raise BadResumeFile(f"the stream to resume was another program (CRC 0x{resume.program_crc:08x}, "
@@ -385,8 +386,9 @@ class Session:
             self._pump_until(lambda: self.host.executed >= indices.stop)
             self._await_telemetry(0, indices)
         except KeyboardInterrupt:
-            self.stop()
-            raise
+            confirmed = self.stop() is not None
+            raise Interrupted("stream", executed=self.host.executed + offset, total=len(program),
+                              stop_confirmed=confirmed) from None
         finally:
             self._save_resume(force=True)
         if self.watch.crash is not None:
@@ -461,8 +463,9 @@ class Session:
             self._pump_until(lambda: (self.watch.stored is not None and self.watch.stored.crc == crc)
                              or self.watch.upload_error is not None, timeout=timeout, what="the upload")
         except KeyboardInterrupt:
-            self.stop()
-            raise
+            confirmed = self.stop() is not None
+            raise Interrupted("flash", total=len(program), stop_confirmed=confirmed,
+                              stored=self.watch.stored is not None and self.watch.stored.crc == crc) from None
         if self.watch.upload_error is not None:
             raise RunFailedError(f"{self.link.channel} refused the upload: {self.watch.upload_error}"
                                  " (its previous program is unchanged)")
@@ -489,8 +492,10 @@ class Session:
         try:
             self._pump_until(lambda: self.watch.run_done is not None, timeout=timeout, what="the run")
         except KeyboardInterrupt:
-            self.stop()
-            raise
+            confirmed = self.stop() is not None
+            raise Interrupted("run", executed=self.reported(1),
+                              total=len(program) if program is not None else None,
+                              stop_confirmed=confirmed) from None
         if self.watch.crash is not None:
             self._await_crash_row()
             raise self._crashed(program, 0)
@@ -515,7 +520,8 @@ class Session:
         return what
 
     def monitor(self, seconds: float | None = None) -> SessionStats:
-        """Listen for ``seconds`` (None: until Ctrl-C), reporting telemetry as it arrives."""
+        """Listen for ``seconds`` (None: until Ctrl-C), reporting telemetry as it arrives.
+        Ctrl-C raises Interrupted with the records received (the mouse is left alone)."""
         if self.host.state is not HostState.CONNECTED:
             self.connect()
         if self.recorder is not None:
@@ -524,7 +530,7 @@ class Session:
         try:
             self._pump_until(lambda: end is not None and self.link.time() >= end)
         except KeyboardInterrupt:
-            pass
+            raise Interrupted("monitor", executed=len(self._seen)) from None
         return self.stats
 
     def stop(self, timeout: float = 2.0) -> Stopped | None:

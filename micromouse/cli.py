@@ -61,8 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print_json(error_json(error))
         print(f"micromouse: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
-    except KeyboardInterrupt:
-        print("micromouse: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as interrupt:   # firmware_bridge's Interrupted says what had run
+        print(f"micromouse: {interrupt or 'interrupted'}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK

@@ -195,3 +195,60 @@ def fail_line(args: argparse.Namespace, result: dict[str, Any], error: BaseExcep
         print_json({**result, "error": str(error), "file": getattr(error, "path", None)})
     print(f"micromouse: {error}", file=sys.stderr)
 
+
+
+def interrupted(args: argparse.Namespace, session: Any, loaded: Loaded | None, error: KeyboardInterrupt,
+                *, hint: str = "", json_lines: bool = False, **extra: Any) -> int:
+    """Ctrl-C: one line saying what had run and whether the mouse's stop was confirmed (from
+    the session's :class:`~firmware_bridge.errors.Interrupted`), then ``hint`` (how to finish
+    the rest); under --json the partial summary first, with ``interrupted: true`` (on one line
+    with ``json_lines``, as monitor's JSON Lines end). Exit 130."""
+    from firmware_bridge.errors import Interrupted
+    from micromouse.exit_codes import EXIT_INTERRUPTED
+    from protocol.host import HostState
+
+    if isinstance(error, Interrupted):
+        line, stop = error.line(), error.stop_confirmed
+    elif session.host.state is not HostState.CONNECTED:
+        line, stop = "interrupted before the board answered (nothing was sent to run)", None
+    else:
+        line, stop = "interrupted", None
+    if hint:
+        line += f"; {hint}"
+    if args.json:
+        import json
+
+        from micromouse.output import print_json
+
+        result = {**summary(args, session, loaded, **extra), "interrupted": True, "stop_confirmed": stop}
+        if json_lines:
+            print(json.dumps(result))
+        else:
+            print_json(result)
+    print(f"micromouse: {line}", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def resume_hint(args: argparse.Namespace, error: KeyboardInterrupt, resume_kept: bool) -> str:
+    """How to finish an interrupted stream: the same command with ``--resume`` when the resume
+    file is kept, else ``--from N`` (a new stream from the first command not run)."""
+    import shlex
+
+    from firmware_bridge.errors import Interrupted
+
+    if not isinstance(error, Interrupted) or error.total is None or error.executed >= error.total:
+        return ""
+    if args.port.startswith("emu://"):   # its board, mouse and counters end with this process
+        return "an emu:// board ends with the command, so stream again to run it all"
+    words = ["micromouse", "stream", args.program, "--port", args.port]
+    from export.program import is_program_file
+
+    if not is_program_file(args.program):   # planned again on the fly: the same plan
+        words += ["--planner", args.planner, "--timing", args.timing, "--profile", args.profile or "pivot"]
+    for flag, value, default in (("--maze", args.maze, None), ("--baud", args.baud, None),
+                                 ("--robot", args.robot, None), ("--telemetry-dir", args.telemetry_dir, "timing_data")):
+        if value is not None and value != default:
+            words += [flag, str(value)]
+    if resume_kept:
+        return f"`{shlex.join(words + ['--resume'])}` finishes the rest"
+    return f"`{shlex.join(words + ['--no-log', '--from', str(error.executed)])}` runs the rest as a new stream"

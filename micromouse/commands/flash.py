@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from firmware_bridge.session import Session
-    from micromouse.commands._board import ProgressBar, load_program, open_board, report, summary
+    from micromouse.commands._board import ProgressBar, interrupted, load_program, open_board, report, summary
     from micromouse.exit_codes import EXIT_OK
 
     loaded = load_program(args)
@@ -36,5 +36,8 @@ def run(args: argparse.Namespace) -> int:
         report(args, result, f"stored {len(loaded.program)} commands ({loaded.program.size} bytes, "
                              f"crc 0x{loaded.program.crc32:08x}) on {args.port}")
         return EXIT_OK
+    except KeyboardInterrupt as error:
+        bar.close()
+        return interrupted(args, session, loaded, error, stored=getattr(error, "stored", False))
     finally:
         session.close()

@@ -1,6 +1,6 @@
 """``micromouse monitor --port P``: print the mouse's telemetry as it arrives (and log it).
 
-Runs until Ctrl-C, or for ``--seconds S``. One line per executed command: index, command,
+Runs until Ctrl-C (exit 130, after the summary), or for ``--seconds S``. One line per executed command: index, command,
 measured duration. ``--json`` prints JSON Lines: one object per record as it arrives
 (``source``, ``index``, ``command``, ``measured_s``), then the summary object on the last line.
 """
@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from firmware_bridge.session import Session
-    from micromouse.commands._board import make_recorder, open_board, summary
+    from micromouse.commands._board import interrupted, make_recorder, open_board, summary
     from micromouse.exit_codes import EXIT_OK
 
     link = open_board(args)
@@ -55,5 +55,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(f"{result['telemetry_rows']} telemetry records in {result['elapsed_s']:.1f} s", file=sys.stderr)
         return EXIT_OK
+    except KeyboardInterrupt as error:   # what arrived is logged (each row is flushed): exit 130
+        return interrupted(args, session, None, error, json_lines=True)
     finally:
         session.close()

@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from firmware_bridge.errors import Crashed
     from firmware_bridge.session import Session
-    from micromouse.commands._board import (ProgressBar, fail_line, load_program, make_recorder,
+    from micromouse.commands._board import (ProgressBar, fail_line, interrupted, load_program, make_recorder,
                                             open_board, report, summary)
     from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
 
@@ -46,5 +46,7 @@ def run(args: argparse.Namespace) -> int:
     except Crashed as error:
         fail_line(args, summary(args, session, loaded), error)
         return EXIT_PROBLEMS
+    except KeyboardInterrupt as error:
+        return interrupted(args, session, loaded, error)
     finally:
         session.close()

@@ -35,8 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from firmware_bridge.errors import BadLinkURL, Crashed
     from firmware_bridge.session import RESUME_FILE, ResumeState, Session
-    from micromouse.commands._board import (ProgressBar, fail_line, load_program, make_recorder,
-                                            open_board, report, robot_name, summary)
+    from micromouse.commands._board import (ProgressBar, fail_line, interrupted, load_program, make_recorder,
+                                            open_board, report, resume_hint, robot_name, summary)
     from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
 
     loaded = load_program(args)
@@ -75,5 +75,8 @@ def run(args: argparse.Namespace) -> int:
     except Crashed as error:
         fail_line(args, summary(args, session, loaded), error)
         return EXIT_PROBLEMS
+    except KeyboardInterrupt as error:
+        kept = resume_path is not None and resume_path.exists()
+        return interrupted(args, session, loaded, error, hint=resume_hint(args, error, kept))
     finally:
         session.close()

@@ -16,6 +16,14 @@ from .conftest import MAZE
 EMU = f"emu://?maze={MAZE}&truth=fast&speed=0"
 
 
+def documented_json_names():
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "json.md").read_text(encoding="utf-8")
+    return set(re.findall(r"^\| `([a-z0-9_]+)` \|", text, flags=re.MULTILINE))
+
+
 def one_line(capsys, argv, code=2):
     """Run ``argv``; assert the exit code and one stderr line; return that line."""
     assert main(argv) == code
@@ -188,3 +196,137 @@ def test_a_flash_file_larger_than_the_board_is_refused(capsys, tmp_path):
     capsys.readouterr()
     line = one_line(capsys, ["run", "--port", f"{EMU}&flash={state}&program_capacity=16", "--no-log"])
     assert str(state) in line and "program_capacity" in line
+
+
+# ---- 3. Ctrl-C: what ran, whether the stop was confirmed, how to finish ----------------------
+
+def ctrl_c_when(monkeypatch, link_class, ready):
+    """Ctrl-C (once) in the link's read as soon as ``ready(link)`` holds: the session is
+    interrupted at that point, as by a real Ctrl-C arriving while it waits on the port."""
+    read = link_class.read
+    fired = []
+
+    def interrupting(self, timeout):
+        if not fired and ready(self):
+            fired.append(True)
+            raise KeyboardInterrupt
+        return read(self, timeout)
+
+    monkeypatch.setattr(link_class, "read", interrupting)
+    return fired
+
+
+def stream_ran(emulator):
+    return [r.index for r in emulator.executed_log if r.source == "stream"]
+
+
+@pytest.mark.parametrize("json_flag", [False, True])
+def test_an_interrupted_stream_says_what_ran_and_resume_finishes_it(capsys, tmp_path, monkeypatch, json_flag):
+    import shlex
+
+    from firmware_bridge.links.serve import EmulatorServer, TcpEndpoint
+    from firmware_bridge.links.tcp import TcpLink
+
+    from .conftest import _emulator
+
+    program = _program_file(tmp_path, " ".join(["L", "R"] * 20))
+    emulator = _emulator()
+    endpoint = TcpEndpoint(0)
+    server = EmulatorServer(emulator, endpoint).start()
+    port = f"tcp://127.0.0.1:{endpoint.port}"
+    try:
+        fired = ctrl_c_when(monkeypatch, TcpLink, lambda link: len(stream_ran(emulator)) >= 10)
+        argv = ["stream", str(program), "--port", port, "--telemetry-dir", str(tmp_path / "logs")]
+        assert main(argv + (["--json"] if json_flag else [])) == 130 and fired
+        captured = capsys.readouterr()
+        err = captured.err.strip().splitlines()
+        assert len(err) == 1, err
+        done = len(stream_ran(emulator))
+        assert 10 <= done < 40
+        assert f"interrupted after {done} of 40 commands; the mouse's stop was confirmed" in err[0]
+        if json_flag:
+            result = json.loads(captured.out)
+            assert result["interrupted"] is True and result["stop_confirmed"] is True
+            assert result["commands_executed"] == done and result["commands"] == 40
+        again = err[0].split("`")[1]
+        assert again.endswith("--resume") and "finishes the rest" in err[0]
+        words = shlex.split(again)
+        assert words[:2] == ["micromouse", "stream"]
+        assert main(words[1:]) == 0                      # the printed command finishes it
+        assert stream_ran(emulator) == list(range(40))   # every command once, in order
+    finally:
+        server.stop()
+
+
+def test_an_interrupted_stream_without_a_log_says_from(capsys, tmp_path, monkeypatch):
+    from firmware_bridge.links.serve import EmulatorServer, TcpEndpoint
+    from firmware_bridge.links.tcp import TcpLink
+
+    from .conftest import _emulator
+
+    program = _program_file(tmp_path, " ".join(["L", "R"] * 20))
+    emulator = _emulator()
+    endpoint = TcpEndpoint(0)
+    server = EmulatorServer(emulator, endpoint).start()
+    try:
+        ctrl_c_when(monkeypatch, TcpLink, lambda link: len(stream_ran(emulator)) >= 5)
+        line = one_line(capsys, ["stream", str(program), "--port", f"tcp://127.0.0.1:{endpoint.port}",
+                                 "--no-log"], code=130)
+    finally:
+        server.stop()
+    done = len(stream_ran(emulator))
+    assert f"after {done} of 40 commands; the mouse's stop was confirmed" in line
+    assert f"--from {done}` runs the rest as a new stream" in line
+
+
+def test_an_interrupted_emu_stream_says_to_stream_again(capsys, tmp_path, monkeypatch):
+    from firmware_bridge.links.emu import EmuLink
+
+    program = _program_file(tmp_path, " ".join(["L", "R"] * 20))
+    ctrl_c_when(monkeypatch, EmuLink, lambda link: len(stream_ran(link.emulator)) >= 5)
+    line = one_line(capsys, ["stream", str(program), "--port", EMU, "--telemetry-dir", str(tmp_path)], code=130)
+    assert "of 40 commands; the mouse's stop was confirmed" in line and "stream again" in line
+
+
+def test_an_interrupted_run_says_what_ran(capsys, tmp_path, monkeypatch):
+    from firmware_bridge.links.emu import EmuLink
+
+    program = _program_file(tmp_path, " ".join(["L", "R"] * 20))
+    port = f"{EMU}&flash={tmp_path / 'board.flash'}"
+    assert main(["flash", str(program), "--port", port]) == 0
+    capsys.readouterr()
+    ctrl_c_when(monkeypatch, EmuLink, lambda link: len(link.emulator.executed_log) >= 7)
+    assert main(["run", str(program), "--port", port, "--no-log", "--json"]) == 130
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert result["interrupted"] is True and result["stop_confirmed"] is True
+    assert set(result) <= documented_json_names()
+    line = captured.err.strip()
+    assert line.startswith("micromouse: interrupted after ") and " of 40 commands; the mouse's stop was confirmed" in line
+
+
+def test_an_interrupted_flash_keeps_the_old_program(capsys, tmp_path, monkeypatch):
+    from firmware_bridge.links.emu import EmuLink
+
+    ctrl_c_when(monkeypatch, EmuLink, lambda link: link.bytes_written > 20)
+    line = one_line(capsys, ["flash", str(_program_file(tmp_path, " ".join(["L"] * 60))), "--port", EMU], code=130)
+    assert "interrupted during the upload: the board keeps its previous program" in line
+
+
+def test_an_interrupted_monitor_exits_130_with_its_summary(capsys, monkeypatch):
+    from firmware_bridge.links.emu import EmuLink
+
+    ctrl_c_when(monkeypatch, EmuLink, lambda link: link.time() > 1.0)
+    assert main(["monitor", "--port", EMU, "--no-log", "--json"]) == 130
+    captured = capsys.readouterr()
+    result = json.loads(captured.out.strip().splitlines()[-1])
+    assert result["interrupted"] is True and result["stop_confirmed"] is None and result["elapsed_s"] >= 1.0
+    assert captured.err.strip() == "micromouse: interrupted after 0 telemetry records"
+
+
+def test_ctrl_c_before_the_board_answers(capsys, tmp_path, monkeypatch):
+    from firmware_bridge.links.emu import EmuLink
+
+    ctrl_c_when(monkeypatch, EmuLink, lambda link: True)
+    line = one_line(capsys, ["stream", str(_program_file(tmp_path)), "--port", EMU, "--no-log"], code=130)
+    assert "before the board answered" in line
