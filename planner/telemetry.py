@@ -5,8 +5,11 @@ records what a board or the emulator reports) and calibration reads them, and th
 not import the bridge. Files live at ``timing_data/<robot>/<run-id>.csv``; a run appends, and
 each row is flushed as it arrives, so a link that dies mid-run loses nothing already received.
 
-The file is RFC 4180 CSV (``csv`` module, ``\\n`` line ends), UTF-8, with one header line
-naming the columns below in this order. Empty cell = not known. Columns:
+The file is RFC 4180 CSV (``csv`` module, ``\\n`` line ends), UTF-8. Its first line is a
+comment, ``#`` then the schema and the unit of every column (:data:`UNITS_LINE`), so a file
+says what its numbers mean; then one header line naming the columns below in this order.
+Readers skip ``#`` lines before the header (files written before the comment line was added
+have none, and read the same). Empty cell = not known. Columns:
 
 ==================  ======  ================================================================
 column              type    meaning
@@ -29,9 +32,11 @@ measured_s          float   duration the MCU measured (telemetry duration_ticks 
 start_tick_ms       int     MCU clock at the command's start (ms since its boot)
 speed_mm_s          int     measured mean speed reported by the MCU (0: not measured)
 position_error_mm   int     measured position error at the end (0: not measured)
-x                   int     pose after the command: lattice x (cell centre = 2*cell+1)
-y                   int     pose after the command: lattice y
-heading             int     pose after the command: heading in 45 degree steps, 0 = north
+x                   int     pose after the command: lattice x in half-cells from the west outer
+                            wall (a cell's centre is 2*cell+1, a wall between cells even)
+y                   int     pose after the command: lattice y in half-cells from the south wall
+heading             int     pose after the command: heading in 45 degree steps clockwise,
+                            0 = north, 2 = east, 4 = south, 6 = west (odd: diagonal)
 walls               str     walls the board's sensors saw at the end pose, ``NESW`` letters
                             present = wall (absolute directions; only directions it sensed:
                             a real mouse senses front, left and right at a cell centre).
@@ -54,6 +59,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import os
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -62,6 +68,15 @@ from typing import Any, Iterable, Iterator, TextIO
 from planner.errors import PlannerError
 
 SCHEMA_VERSION = 1
+
+#: The comment line at the top of every file written: what each column's numbers are in.
+UNITS_LINE = (
+    f"# micromouse telemetry schema {SCHEMA_VERSION} (planner/telemetry.py); units: "
+    "x, y half-cells (cell centre = 2*cell+1, 0 = the west/south outer wall); "
+    "heading 45-degree steps clockwise (0 N, 2 E, 4 S, 6 W); "
+    "entry_speed, exit_speed m/s; predicted_s, measured_s seconds; start_tick_ms milliseconds "
+    "of the MCU clock; speed_mm_s mm/s; position_error_mm mm; received_at Unix seconds; "
+    "index count from 0; diagonal, crashed 0/1; walls NESW letters; opcode hex byte")
 
 
 class TelemetryFormatError(PlannerError, ValueError):
@@ -140,6 +155,7 @@ class TelemetryWriter:
         self.durable = durable
         self.rows = 0
         if new:
+            self._file.write(UNITS_LINE + "\n")
             self._csv.writerow(COLUMNS)
             self._flush()
 
@@ -182,15 +198,24 @@ def _parse(name: str, text: str, where: str) -> Any:
 def iter_telemetry(source: TextIO, *, path: str = "<telemetry>") -> Iterator[TelemetryRow]:
     """Rows of a telemetry CSV; unknown extra columns are ignored (a later schema may add some),
     missing required ones and a newer schema version are errors."""
-    reader = csv.reader(source)
+    comments = 0
+    lines = iter(source)
+    first = ""
+    for first in lines:            # the units comment (and any other) before the header
+        if not first.startswith("#"):
+            break
+        comments += 1
+    else:
+        return
+    reader = csv.reader(itertools.chain([first], lines))
     try:
         header = next(reader)
     except StopIteration:
         return
     missing = sorted(_REQUIRED - set(header))
     if missing:
-        raise TelemetryFormatError(f"{path}:1: telemetry header lacks column {missing[0]!r}")
-    for line, values in enumerate(reader, 2):
+        raise TelemetryFormatError(f"{path}:{comments + 1}: telemetry header lacks column {missing[0]!r}")
+    for line, values in enumerate(reader, comments + 2):
         if not values:
             continue
         if len(values) != len(header):
@@ -220,9 +245,13 @@ def read_telemetry_folder(root: str | os.PathLike[str], robot: str | None = None
     return rows
 
 
-def dumps_telemetry(rows: Iterable[TelemetryRow]) -> str:
-    """The CSV text of ``rows`` with the header (for tests and small exports)."""
+def dumps_telemetry(rows: Iterable[TelemetryRow], *, units: bool = False) -> str:
+    """The CSV text of ``rows`` with the header (for tests and small exports); ``units``: first
+    the units comment line, as every file :class:`TelemetryWriter` makes (off by default: the
+    text of a file from before that line, which old files and many tests are)."""
     buffer = io.StringIO()
+    if units:
+        buffer.write(UNITS_LINE + "\n")
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(COLUMNS)
     for row in rows:

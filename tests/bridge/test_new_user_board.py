@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import socket
+from pathlib import Path
 
 import pytest
 
@@ -330,3 +331,54 @@ def test_ctrl_c_before_the_board_answers(capsys, tmp_path, monkeypatch):
     ctrl_c_when(monkeypatch, EmuLink, lambda link: True)
     line = one_line(capsys, ["stream", str(_program_file(tmp_path)), "--port", EMU, "--no-log"], code=130)
     assert "before the board answered" in line
+
+
+# ---- 4. the telemetry CSV names its units -----------------------------------------------------
+
+def test_the_telemetry_csv_names_the_unit_of_every_number(capsys, tmp_path):
+    import planner.telemetry as telemetry
+    from planner.telemetry import COLUMNS, UNITS_LINE, read_telemetry
+
+    program = _program_file(tmp_path, "F1 R L")
+    assert main(["stream", str(program), "--port", EMU, "--telemetry-dir", str(tmp_path), "--run-id", "r1"]) == 0
+    capsys.readouterr()
+    path = tmp_path / "emulator" / "r1.csv"
+    first, header = path.read_text(encoding="utf-8").splitlines()[:2]
+    assert first == UNITS_LINE and header.split(",") == list(COLUMNS)
+    assert "x, y half-cells" in first and "heading 45-degree steps" in first
+    numeric = (telemetry._INT | telemetry._FLOAT) - {"schema"}
+    assert all(name in first for name in numeric), [n for n in numeric if n not in first]
+    rows = read_telemetry(path)                     # the reader skips the comment line
+    assert [r.index for r in rows] == [0, 1, 2] and rows[0].x is not None
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "bridge.md").read_text(encoding="utf-8")
+    assert all(f"`{name}`" in docs for name in COLUMNS)   # every column's unit in the docs too
+
+
+def test_old_and_new_telemetry_files_both_read_and_calibrate(capsys, tmp_path):
+    import io
+
+    from planner.telemetry import (TelemetryFormatError, TelemetryRow, TelemetryWriter, dumps_telemetry,
+                                   iter_telemetry, read_telemetry)
+
+    row = TelemetryRow(run_id="r", robot="bot", source="stream", index=0, opcode="0x01", command="F1",
+                       measured_s=0.5, x=1, y=3, heading=0)
+    old, new = dumps_telemetry([row]), dumps_telemetry([row], units=True)
+    assert not old.startswith("#") and new.startswith("# ")
+    assert list(iter_telemetry(io.StringIO(old))) == list(iter_telemetry(io.StringIO(new))) == [row]
+    with pytest.raises(TelemetryFormatError, match=r"t.csv:3: column 'index'"):   # lines count the comment
+        list(iter_telemetry(io.StringIO(new.replace(",0,0x01,", ",x,0x01,")), path="t.csv"))
+    path = tmp_path / "old.csv"
+    path.write_text(old, encoding="utf-8")
+    with TelemetryWriter(path) as writer:           # appending to an old file adds no comment
+        writer.write(row)
+    assert path.read_text(encoding="utf-8").count("#") == 0 and len(read_telemetry(path)) == 2
+    shipped = Path(__file__).resolve().parents[2] / "timing_data" / "stuart"
+    assert main(["calibrate", str(shipped), "--model", "stuart", "--json"]) == 0   # old files
+    capsys.readouterr()
+    logs = tmp_path / "logs"
+    assert main(["stream", str(MAZE), "--port", EMU, "--telemetry-dir", str(logs), "--robot", "emu"]) == 0
+    capsys.readouterr()
+    (written,) = (logs / "emu").glob("*.csv")
+    assert written.read_text(encoding="utf-8").startswith("# ")
+    assert main(["calibrate", str(written), "--model", "stuart", "--json"]) == 0     # new files
+    assert json.loads(capsys.readouterr().out)["observations"] > 0
