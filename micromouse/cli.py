@@ -62,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"micromouse: {error}", file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt as interrupt:   # firmware_bridge's Interrupted says what had run
-        print(f"micromouse: {interrupt or 'interrupted'}", file=sys.stderr)
+        print(f"micromouse: {str(interrupt) or 'interrupted'}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK

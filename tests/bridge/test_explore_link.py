@@ -74,7 +74,7 @@ def test_explore_port_json_and_telemetry_log(maze_file, tmp_path, capsys):
     assert result["maze"] == str(maze_file) and result["port"].startswith("emu://")
     assert result["telemetry"] and (tmp_path / "t").exists()
     lines = open(result["telemetry"], encoding="utf-8").read().splitlines()
-    assert len(lines) == 1 + result["commands"]
+    assert len(lines) == 2 + result["commands"]   # the units comment, the header, a row each
 
 
 def test_a_wall_the_sensors_cannot_see_ends_the_search_in_a_crash(maze_file, capsys):

@@ -382,3 +382,18 @@ def test_old_and_new_telemetry_files_both_read_and_calibrate(capsys, tmp_path):
     assert written.read_text(encoding="utf-8").startswith("# ")
     assert main(["calibrate", str(written), "--model", "stuart", "--json"]) == 0     # new files
     assert json.loads(capsys.readouterr().out)["observations"] > 0
+
+
+def test_the_generic_ctrl_c_line(capsys, monkeypatch):
+    """A Ctrl-C outside a session says ``interrupted``; one from a session says what ran."""
+    from firmware_bridge.errors import Interrupted
+
+    for raised, line in ((KeyboardInterrupt(), "micromouse: interrupted"),
+                         (Interrupted("explore", executed=4, stop_confirmed=True),
+                          "micromouse: interrupted after 4 commands; the mouse's stop was confirmed")):
+        def boom(path, raised=raised):
+            raise raised
+
+        monkeypatch.setattr("micromouse.inputs.load_maze", boom)
+        assert main(["plan", str(MAZE)]) == 130
+        assert capsys.readouterr().err.strip() == line
