@@ -36,8 +36,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from export.program import Program
-from firmware_bridge.errors import (BadResumeFile, BridgeError, Crashed, NoAnswer, PortLost,
-                                    ProgramTooLarge, RunFailedError)
+from firmware_bridge.errors import (BadResumeFile, BridgeError, Crashed, Interrupted, NoAnswer,
+                                    PortLost, ProgramTooLarge, RunFailedError)
 from firmware_bridge.links.base import Link
 from firmware_bridge.recorder import TelemetryRecorder
 from protocol import messages as M
@@ -351,8 +351,9 @@ class Session:
         ``resume``: continue the stream an earlier process left (its resume file) instead:
         the board says how far it got, and the stream goes on from exactly there (``first``
         is then ignored). Raises Crashed when the mouse hits a wall; Ctrl-C stops the mouse,
-        then re-raises. With a ``resume_path`` the resume file follows the stream, and is
-        removed once every command ran."""
+        then raises Interrupted (commands executed, whether the stop was confirmed). With a
+        ``resume_path`` the resume file follows the stream, and is removed once every command
+        ran."""
         if resume is not None:
             if (resume.program_crc, resume.program_length) != (program.crc32, len(program)):
                 raise BadResumeFile(f"the stream to resume was another program (CRC 0x{resume.program_crc:08x}, "
@@ -385,8 +386,9 @@ class Session:
             self._pump_until(lambda: self.host.executed >= indices.stop)
             self._await_telemetry(0, indices)
         except KeyboardInterrupt:
-            self.stop()
-            raise
+            confirmed = self.stop() is not None
+            raise Interrupted("stream", executed=self.host.executed + offset, total=len(program),
+                              stop_confirmed=confirmed) from None
         finally:
             self._save_resume(force=True)
         if self.watch.crash is not None:
@@ -437,6 +439,10 @@ class Session:
                 return     # the board says it dropped that many (its transmit queue was full)
             self.step()
 
+    def reported(self, source: int) -> int:
+        """Commands of ``source`` (0 stream, 1 program) whose telemetry arrived, logged or not."""
+        return len({i for s, i, _ in self._seen if s == source})
+
     def _telemetry_dropped(self) -> int:
         """status.telemetry_dropped of the latest status heard (0 before any)."""
         return int(self.status.telemetry_dropped) if self.status is not None else 0
@@ -457,8 +463,9 @@ class Session:
             self._pump_until(lambda: (self.watch.stored is not None and self.watch.stored.crc == crc)
                              or self.watch.upload_error is not None, timeout=timeout, what="the upload")
         except KeyboardInterrupt:
-            self.stop()
-            raise
+            confirmed = self.stop() is not None
+            raise Interrupted("flash", total=len(program), stop_confirmed=confirmed,
+                              stored=self.watch.stored is not None and self.watch.stored.crc == crc) from None
         if self.watch.upload_error is not None:
             raise RunFailedError(f"{self.link.channel} refused the upload: {self.watch.upload_error}"
                                  " (its previous program is unchanged)")
@@ -476,7 +483,7 @@ class Session:
             self._pump_until(lambda: self.status is not None, timeout=2.0, what="the board's status")
             program_crc = self.status.program_crc
             if not program_crc:
-                raise RunFailedError(f"{self.link.channel} has no stored program (flash one first)")
+                raise RunFailedError(self._no_program(None))
         if self.recorder is not None:
             self.recorder.begin("program", program, offset=0)
         self._progress_total = len(program) if program is not None else 0
@@ -485,17 +492,36 @@ class Session:
         try:
             self._pump_until(lambda: self.watch.run_done is not None, timeout=timeout, what="the run")
         except KeyboardInterrupt:
-            self.stop()
-            raise
+            confirmed = self.stop() is not None
+            raise Interrupted("run", executed=self.reported(1),
+                              total=len(program) if program is not None else None,
+                              stop_confirmed=confirmed) from None
         if self.watch.crash is not None:
             self._await_crash_row()
             raise self._crashed(program, 0)
+        if self.watch.run_done == "failed: no_program":
+            raise RunFailedError(self._no_program(program_crc))
         if self.watch.run_done != "finished":
             raise RunFailedError(f"run on {self.link.channel} {self.watch.run_done}")
         return self.stats
 
+    def _no_program(self, wanted: int | None) -> str:
+        """Why a run was refused for want of the program: the board holds none, or another."""
+        held = self.status.program_crc if self.status is not None else 0
+        if held and wanted is not None and held != wanted:
+            what = (f"{self.link.channel} holds another program (CRC 0x{held:08x}), not this one "
+                    f"(CRC 0x{wanted:08x}): store it first with `micromouse flash PROGRAM --port PORT`")
+        else:
+            what = (f"{self.link.channel} holds no program: store one first with "
+                    "`micromouse flash PROGRAM --port PORT`")
+        if getattr(self.link, "backend", "") == "emu" and not getattr(self.link, "flash_path", None):
+            what += ("; an emu:// board starts erased in every command, so name a file that keeps "
+                     "its flash between commands: emu://?maze=FILE&flash=board.flash")
+        return what
+
     def monitor(self, seconds: float | None = None) -> SessionStats:
-        """Listen for ``seconds`` (None: until Ctrl-C), reporting telemetry as it arrives."""
+        """Listen for ``seconds`` (None: until Ctrl-C), reporting telemetry as it arrives.
+        Ctrl-C raises Interrupted with the records received (the mouse is left alone)."""
         if self.host.state is not HostState.CONNECTED:
             self.connect()
         if self.recorder is not None:
@@ -504,7 +530,7 @@ class Session:
         try:
             self._pump_until(lambda: end is not None and self.link.time() >= end)
         except KeyboardInterrupt:
-            pass
+            raise Interrupted("monitor", executed=len(self._seen)) from None
         return self.stats
 
     def stop(self, timeout: float = 2.0) -> Stopped | None:

@@ -19,11 +19,15 @@ Query options (all optional but ``maze``):
                    any of front, left, right, back, comma-separated (reported in telemetry)
 ``version``        the protocol version the board claims (to test a mismatch)
 ``unplug``         ``T:S``: the board's cable is out from T to T+S seconds of link time
+``flash``          a file that keeps the board's program store between processes (created
+                   when missing: an erased store; format in ``firmware_bridge/flash_file.py``),
+                   so ``micromouse flash`` then ``micromouse run`` work as on a real board
 =================  ====================================================================
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from typing import Any
@@ -32,11 +36,19 @@ from urllib.parse import parse_qs, urlsplit
 from firmware_bridge.emulator import Emulator, EmulatorConfig, load_truth
 from firmware_bridge.errors import BadLinkURL, PortLost
 from firmware_bridge.links.base import Link
+from protocol.frames import MAX_WIRE
 
 _INT = ("seed", "baud", "stream_capacity", "rx_capacity", "program_capacity", "telemetry")
 _FLOAT = ("faults", "speed", "resets", "latency", "rx_rate")
-_STR = ("maze", "truth", "unplug", "version", "sensors")
+_STR = ("maze", "truth", "unplug", "version", "sensors", "flash")
 KNOWN = _INT + _FLOAT + _STR
+#: the range of each numeric option (None: open); NaN and infinities are refused too. A board
+#: at 0 baud, with no stream buffer or an RX ring smaller than one frame cannot run at all.
+RANGES: dict[str, tuple[float | None, float | None]] = {
+    "seed": (0, None), "baud": (50, 12_000_000), "stream_capacity": (1, 65535),
+    "rx_capacity": (MAX_WIRE, 65535), "program_capacity": (1, 1 << 20), "telemetry": (0, 1),
+    "faults": (0, 1), "speed": (0, 1e6), "resets": (0, None), "latency": (0, 10),
+    "rx_rate": (1, None)}
 
 
 def parse_emu_url(channel: str) -> dict[str, Any]:
@@ -61,6 +73,13 @@ def parse_emu_url(channel: str) -> dict[str, Any]:
                 options[key] = value
         except ValueError:
             raise BadLinkURL(f"{channel}: emu:// option {key}={value!r} is not a number") from None
+        if key in RANGES:
+            low, high = RANGES[key]
+            number = options[key]
+            if not math.isfinite(number) or (low is not None and number < low) or (high is not None and number > high):
+                show = (lambda v: str(int(v))) if key in _INT else (lambda v: f"{v:g}")
+                span = f"{show(low)}..{show(high)}" if high is not None else f">= {show(low)}"
+                raise BadLinkURL(f"{channel}: emu:// option {key}={value} is outside {span}")
     if "maze" not in options or not options["maze"]:
         raise BadLinkURL(f"{channel}: emu:// needs maze=FILE")
     if not 0 <= options.get("faults", 0.0) < 1:
@@ -122,6 +141,24 @@ class EmuLink(Link):
         self._unplug = self.options.get("unplug")
         self._plugged = True
         self.closed = False
+        self.flash_path: str | None = self.options.get("flash") or None
+        self._flashed: bytes | None = None     # the program store as the flash file has it
+        if self.flash_path is not None:
+            from firmware_bridge.flash_file import load_flash
+
+            image = load_flash(self.flash_path, capacity=self.emulator.config.program_capacity)
+            self.emulator.mcu.program, self.emulator.mcu.program_crc = image.program, image.crc
+            self._flashed = self.emulator.mcu.program
+
+    def _keep_flash(self) -> None:
+        """Write the program store to the flash file when a commit changed it."""
+        mcu = self.emulator.mcu
+        if self.flash_path is None or mcu.program is self._flashed:
+            return
+        from firmware_bridge.flash_file import FlashImage, save_flash
+
+        save_flash(self.flash_path, FlashImage(mcu.program, mcu.program_crc))
+        self._flashed = mcu.program
 
     @property
     def virtual(self) -> bool:
@@ -158,6 +195,7 @@ class EmuLink(Link):
         deadline = now + max(0.0, timeout)
         while True:
             chunks = self.emulator.to_host(now)
+            self._keep_flash()
             if chunks:
                 data = b"".join(c for _, c in chunks)
                 self.bytes_read += len(data)
@@ -197,4 +235,6 @@ class EmuLink(Link):
         self.emulator.to_host(now)  # bytes sent while the cable was out are gone
 
     def close(self) -> None:
+        if not self.closed:
+            self._keep_flash()
         self.closed = True

@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from firmware_bridge.errors import Crashed
     from firmware_bridge.session import Session
-    from micromouse.commands._board import (ProgressBar, fail_line, load_program, make_recorder,
+    from micromouse.commands._board import (ProgressBar, fail_line, interrupted, load_program, make_recorder,
                                             open_board, report, summary)
     from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
 
@@ -37,13 +37,16 @@ def run(args: argparse.Namespace) -> int:
         finally:
             bar.close()
         result = summary(args, session, loaded)
-        result["commands_executed"] = max(result["commands_executed"], result["telemetry_rows"])
-        report(args, result, f"ran the stored program on {args.port}: {result['telemetry_rows']} commands "
+        result["commands_executed"] = max(result["commands_executed"], result["telemetry_rows"],
+                                          session.reported(1))
+        report(args, result, f"ran the stored program on {args.port}: {result['commands_executed']} commands "
                              f"reported, measured {result['measured_s']:.2f} s"
                              + (f"; telemetry: {result['telemetry']}" if result["telemetry"] else ""))
         return EXIT_OK
     except Crashed as error:
         fail_line(args, summary(args, session, loaded), error)
         return EXIT_PROBLEMS
+    except KeyboardInterrupt as error:
+        return interrupted(args, session, loaded, error)
     finally:
         session.close()
