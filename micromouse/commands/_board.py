@@ -8,6 +8,7 @@ import argparse
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from micromouse.options import (add_json_argument, add_number_argument, add_port_arguments,
@@ -93,8 +94,17 @@ def load_program(args: argparse.Namespace) -> Loaded:
             outcome = plan(maze, args.planner, timing=args.timing, profile=args.profile or "pivot")
         file = program_file_from_plan(outcome, maze, maze_path)
         timing_name = outcome.timing or args.timing
-        if args.maze:
-            file.check_maze(load_maze(args.maze), args.maze)
+        mouse_maze = args.maze or _emu_maze(getattr(args, "port", "") or "")
+        if mouse_maze:   # a route planned on one maze crashes in another: refuse it before it runs
+            from export.errors import MazeMismatchError
+            from export.program import maze_digest
+
+            if maze_digest(load_maze(mouse_maze)) != maze_digest(maze):
+                where = "--maze" if args.maze else "the emu:// port's maze"
+                mismatch = MazeMismatchError(f"{maze_path}: planned on the fly, but the mouse is in {mouse_maze} "
+                                             f"({where}), another maze: plan that maze, or name it as PROGRAM")
+                mismatch.path = maze_path   # type: ignore[attr-defined]  # the --json error's file
+                raise mismatch
     timing = load_timing(timing_name) if timing_name else None
     if file.predicted_s is None and timing is not None:
         from planner.fastest import time_program
@@ -120,12 +130,26 @@ def robot_name(args: argparse.Namespace) -> str:
     return str(args.robot or ("emulator" if args.port.startswith("emu://") else "mouse"))
 
 
+def check_run_id(run_id: str | None, telemetry_dir: str, robot: str) -> None:
+    """Refuse a ``--run-id`` that is not a plain file name: ``a/b`` or ``../x`` would put the
+    log in another folder than ``TELEMETRY_DIR/ROBOT/`` (where calibrate and --resume look)."""
+    if run_id is not None and (not run_id or run_id in (".", "..") or "/" in run_id or "\\" in run_id):
+        from firmware_bridge.errors import BadLinkURL
+
+        raise BadLinkURL(f"--run-id {run_id!r}: give a file name without folders (the log is "
+                         f"{telemetry_dir}/{robot}/ID.csv)")
+
+
 def make_recorder(args: argparse.Namespace, loaded: Loaded | None) -> Any:
     if args.no_log:
         return None
     from firmware_bridge.recorder import TelemetryRecorder
 
     robot = robot_name(args)
+    check_run_id(args.run_id, args.telemetry_dir, robot)
+    from micromouse.output import output_folder
+
+    output_folder(Path(args.telemetry_dir) / robot)   # refuse a folder that cannot be made before the mouse moves
     return TelemetryRecorder(args.telemetry_dir, robot, run_id=args.run_id,
                              timing=loaded.timing if loaded else None,
                              timing_name=(loaded.file.timing or "") if loaded else "",

@@ -105,8 +105,10 @@ def _collect(args: argparse.Namespace, model: Any) -> str:
     else:
         area = _area(args.area or "16x16")
     robot = args.robot or ("emulator" if port.startswith("emu://") else "mouse")
+    from micromouse.commands._board import check_run_id
     from micromouse.output import output_folder
 
+    check_run_id(args.run_id, args.telemetry_dir, robot)
     output_folder(Path(args.telemetry_dir) / robot)  # name a folder that cannot be made first
     link = open_link(port, baud=args.baud)
     bar = ProgressBar("collect", 1)
