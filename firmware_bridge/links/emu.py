@@ -5,7 +5,7 @@ Query options (all optional but ``maze``):
 =================  ====================================================================
 ``maze``           the maze file the emulated mouse drives in (required)
 ``seed``           seeds wire faults, resets and motion noise (default 1)
-``faults``         byte error rate on both wires, 0..1 (default 0): flips, drops, dups, garbage
+``faults``         byte error rate on both wires, 0 to below 1 (default 0): flips, drops, dups, garbage
 ``baud``           the emulated UART's line rate (default: the host's ``--baud``, else 115200);
                    a host ``--baud`` that differs garbles every byte, as a real UART does
 ``speed``          time factor: 0 = virtual time, as fast as the CPU allows (default);
@@ -63,6 +63,8 @@ def parse_emu_url(channel: str) -> dict[str, Any]:
     for key, values in query.items():
         if key not in KNOWN:
             raise BadLinkURL(f"{channel}: unknown emu:// option {key!r} (known: {', '.join(KNOWN)})")
+        if len(values) > 1:   # which one wins is a guess a user should not have to make
+            raise BadLinkURL(f"{channel}: emu:// option {key} is given {len(values)} times")
         value = values[-1]
         try:
             if key in _INT:
@@ -82,8 +84,9 @@ def parse_emu_url(channel: str) -> dict[str, Any]:
                 raise BadLinkURL(f"{channel}: emu:// option {key}={value} is outside {span}")
     if "maze" not in options or not options["maze"]:
         raise BadLinkURL(f"{channel}: emu:// needs maze=FILE")
-    if not 0 <= options.get("faults", 0.0) < 1:
-        raise BadLinkURL(f"{channel}: faults must be in 0..1")
+    if not 0 <= options.get("faults", 0.0) < 1:   # at 1 every byte is hit: nothing could ever arrive
+        raise BadLinkURL(f"{channel}: emu:// option faults={query['faults'][-1]} is outside 0..1: "
+                         "it must be below 1 (at 1 every byte is corrupted)")
     if options.get("speed", 0.0) < 0:
         raise BadLinkURL(f"{channel}: speed must be >= 0")
     if "unplug" in options:
@@ -91,19 +94,25 @@ def parse_emu_url(channel: str) -> dict[str, Any]:
             start, length = (float(v) for v in options["unplug"].split(":"))
         except ValueError:
             raise BadLinkURL(f"{channel}: unplug must be T:S (seconds)") from None
+        if not (math.isfinite(start) and math.isfinite(length) and start >= 0 and length >= 0):
+            raise BadLinkURL(f"{channel}: unplug={options['unplug']}: T and S must be seconds >= 0")
         options["unplug"] = (start, length)
     if "sensors" in options:
         from firmware_bridge.emulator import SENSOR_SIDES
         sides = tuple(side for side in options["sensors"].split(",") if side)
         unknown = [side for side in sides if side not in SENSOR_SIDES]
         if unknown:
-            raise BadLinkURL(f"{channel}: unknown sensor {unknown[0]!r} (known: {', '.join(SENSOR_SIDES)})")
+            names = ", ".join(repr(side) for side in unknown)
+            raise BadLinkURL(f"{channel}: unknown sensor{'s' if len(unknown) > 1 else ''} {names} "
+                             f"(known: {', '.join(SENSOR_SIDES)})")
         options["sensors"] = sides
     if "version" in options:
         try:
             options["version"] = int(options["version"], 0)
         except ValueError:
             raise BadLinkURL(f"{channel}: version must be a number") from None
+        if not 0 <= options["version"] <= 0xFFFFFFFF:   # identify.version is a u32 (SPEC.md)
+            raise BadLinkURL(f"{channel}: emu:// option version={query['version'][-1]} is outside 0..0xffffffff")
     return options
 
 

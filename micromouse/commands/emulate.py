@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_number_argument(parser, "--seed", kind=integer(0), default=1,
                         help="seeds faults, resets and motion noise")
     add_number_argument(parser, "--faults", kind=number(0, 1), default=0.0, metavar="RATE",
-                        help="byte error rate on both wires")
+                        help="byte error rate on both wires, below 1")
     add_number_argument(parser, "--resets", kind=number(0), default=0.0, metavar="S",
                         help="mean seconds between random warm resets (0: none)")
     add_number_argument(parser, "--rx-rate", kind=number(1), default=None, metavar="BYTES_PER_S",
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import load_maze
 
     if not 0 <= args.faults < 1:
-        raise BadLinkURL("--faults must be in 0..1")
+        raise BadLinkURL(f"--faults {args.faults:g} is outside 0..1: it must be below 1 (at 1 every byte is corrupted)")
     if args.link and not args.pty:
         raise BadLinkURL(f"--link {args.link}: makes a link to the pty, so it needs --pty")
     maze = load_maze(args.maze)

@@ -69,3 +69,31 @@ def test_a_run_id_with_folders_is_refused(capsys, tmp_path, command, run_id):
     line = one_line(capsys, argv + ["--telemetry-dir", str(tmp_path), "--run-id", run_id])
     assert "--run-id" in line and "without folders" in line
     assert not list(tmp_path.rglob("*.csv"))
+
+
+# ---- emu:// options and emulate --faults: the message says the range it enforces -------------
+
+@pytest.mark.parametrize("option, words", [
+    ("faults=1", "faults=1 is outside 0..1: it must be below 1"),       # before: "must be in 0..1"
+    ("version=-1", "version=-1 is outside 0..0xffffffff"),               # before: "identify: argument out of range"
+    ("version=0x100000000", "version=0x100000000 is outside"),           # before: a struct error
+    ("unplug=nan:1", "T and S must be seconds >= 0"),                    # before: accepted, exit 0
+    ("unplug=-1:-1", "T and S must be seconds >= 0"),
+    ("sensors=up,down", "unknown sensors 'up', 'down'"),                 # before: named only 'up'
+    ("speed=0&seed=2&seed=3", "option seed is given 2 times"),           # before: the last one, silently
+])
+def test_a_bad_emu_option_is_named_with_its_range(capsys, option, words):
+    argv = ["monitor", "--port", f"emu://?maze={MAZE}&{option}", "--seconds", "0", "--no-log"]
+    assert words in one_line(capsys, argv)
+    assert words in json_error(capsys, argv)["error"]
+
+
+def test_emulate_faults_1_says_why_1_is_refused(capsys):
+    line = one_line(capsys, ["emulate", str(MAZE), "--tcp", "0", "--faults", "1", "--seconds", "0"])
+    assert "--faults 1 is outside 0..1: it must be below 1" in line
+
+
+def test_the_largest_emu_version_is_accepted(capsys):
+    line = one_line(capsys, ["monitor", "--port", f"emu://?maze={MAZE}&speed=0&version=0xffffffff",
+                             "--seconds", "0", "--no-log"])
+    assert "version" in line and "0xffffffff" in line and "outside" not in line   # a mismatch, named
