@@ -112,21 +112,25 @@ def load_truth(path: str | os.PathLike[str] | None = None) -> Truth:
     name = str(path)
     try:
         data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as error:
-        raise TruthError(f"{name}: cannot read truth file: {getattr(error, 'strerror', None) or error}") from None
+    except OSError as error:
+        raise TruthError(f"{name}: cannot read truth file: {error.strerror or error}"
+                         + ("" if Path(path).suffix else " (the shipped truths: default, fast)"), path=name) from None
+    except UnicodeDecodeError:
+        raise TruthError(f"{name}: not a truth file: not UTF-8 text (a TOML timing model with [effects])",
+                         path=name) from None
     except tomllib.TOMLDecodeError as error:
-        raise TruthError(f"{name}: bad TOML: {error}") from None
+        raise TruthError(f"{name}: bad TOML: {error}", path=name) from None
     effects_table: Mapping[str, Any] = data.pop("effects", {})
     unknown = sorted(set(effects_table) - set(_EFFECT_KEYS))
     if unknown:
-        raise TruthError(f"{name}: unknown key effects.{unknown[0]} (known: {', '.join(_EFFECT_KEYS)})")
+        raise TruthError(f"{name}: unknown key effects.{unknown[0]} (known: {', '.join(_EFFECT_KEYS)})", path=name)
     try:
         effects = Effects(**{k: float(v) for k, v in effects_table.items()})
         model = from_dict(data, name=Path(path).stem)
     except (TypeError, ValueError, PlannerError) as error:
-        raise TruthError(f"{name}: {error}") from None
+        raise TruthError(f"{name}: {error}", path=name) from None
     if any(not (getattr(effects, k) >= 0) for k in _EFFECT_KEYS):
-        raise TruthError(f"{name}: effects must be numbers >= 0")
+        raise TruthError(f"{name}: effects must be numbers >= 0", path=name)
     return Truth(model, effects, name)
 
 

@@ -49,7 +49,11 @@ class RunFailedError(BridgeError, RuntimeError):
 
 
 class TruthError(BridgeError, ValueError):
-    """An emulator truth file that cannot be read."""
+    """An emulator truth file that cannot be read (``path``: the file, for ``--json``'s ``file``)."""
+
+    def __init__(self, message: str, *, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path or None
 
 
 class BadResumeFile(BridgeError, ValueError):

@@ -38,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_profile_argument(parser, default="pivot", purpose="every route is run with it")
     parser.add_argument("--truth", metavar="FILE", default="default",
                         help="the emulator's hidden true motion model: default, or a truth TOML "
-                             "(firmware_bridge/truth/*.toml) (default: default)")
+                             "(firmware_bridge/truth/*.toml; not fast, whose millisecond commands "
+                             "the telemetry cannot time) (default: default)")
     parser.add_argument("--area", metavar="FILE", default=None,
                         help="open area for the calibration run (default: mazes/open16.txt)")
     add_number_argument(parser, "--repeats", kind=integer(1, 100), default=1, metavar="N",
@@ -95,11 +96,17 @@ def run(args: argparse.Namespace) -> int:
 
     args.maze = shown_path(args.maze, BUNDLED_MAZE)
     args.area = shown_path(args.area, OPEN_AREA)
+    truth = load_truth(args.truth)
+    if truth.model.pivot90_s < 0.02:   # telemetry counts 1 ms ticks: such commands measure 0 or 1 ms
+        from firmware_bridge.errors import TruthError
+
+        raise TruthError(f"{truth.path}: a quarter turn takes {truth.model.pivot90_s * 1000:g} ms under this "
+                         "truth, too fast for the telemetry's 1 ms clock to calibrate (the fast truth is for "
+                         "tests): use default or a truth with realistic times", path=str(truth.path))
     out = output_folder(args.out)
     maze = read_maze(args.maze).maze
     area = load_maze(args.area)
     nominal = load_timing(args.timing)
-    truth = load_truth(args.truth)
     telemetry = out / "timing_data"
     robot = "emulator"
     rows: list[dict[str, Any]] = []

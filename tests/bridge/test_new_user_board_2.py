@@ -97,3 +97,25 @@ def test_the_largest_emu_version_is_accepted(capsys):
     line = one_line(capsys, ["monitor", "--port", f"emu://?maze={MAZE}&speed=0&version=0xffffffff",
                              "--seconds", "0", "--no-log"])
     assert "version" in line and "0xffffffff" in line and "outside" not in line   # a mismatch, named
+
+
+# ---- truth files: the --json error names the file; fast is refused by loop up front ----------
+
+@pytest.mark.parametrize("where", ["emulate", "emu", "loop"])
+def test_a_bad_truth_file_is_named_in_the_json_error(capsys, tmp_path, where):
+    """Before: "file": null, and a junk file gave a raw 'utf-8' codec message."""
+    junk = tmp_path / "junk.toml"
+    junk.write_bytes(bytes(range(200, 256)) * 4)
+    argv = {"emulate": ["emulate", str(MAZE), "--tcp", "0", "--seconds", "0", "--truth", str(junk)],
+            "emu": ["monitor", "--port", f"emu://?maze={MAZE}&truth={junk}", "--seconds", "0", "--no-log"],
+            "loop": ["loop", "--truth", str(junk), "--out", str(tmp_path / "loop")]}[where]
+    out = json_error(capsys, argv)
+    assert out["file"] == str(junk) and "not UTF-8 text" in out["error"] and "codec" not in out["error"]
+
+
+def test_loop_with_the_fast_truth_says_why_before_it_drives(capsys, tmp_path):
+    """Before: 10 s of driving, then 'a record measured 0 s ... remove it' about its own CSV."""
+    out = tmp_path / "loop"
+    line = one_line(capsys, ["loop", "--truth", "fast", "--out", str(out)])
+    assert "fast.toml" in line and "1 ms clock" in line and "measured 0 s" not in line
+    assert not out.exists()
