@@ -50,11 +50,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--area", metavar="WxH", default=None,
                         help="--collect: the open area the mouse starts in, at its south-west "
                              "cell facing north (default: the emu:// maze, else 16x16)")
-    add_number_argument(parser, "--repeats", kind=integer(1, 100), default=1, metavar="N",
-                        help="--collect: rounds of every trial")
-    add_number_argument(parser, "--seed", kind=integer(0), default=1, metavar="N",
-                        help="--collect: order of the trials")
-    parser.add_argument("--telemetry-dir", metavar="DIR", default="timing_data",
+    # no defaults here: an option of --collect given without it is refused, not ignored
+    add_number_argument(parser, "--repeats", kind=integer(1, 100), metavar="N",
+                        help="--collect: rounds of every trial (default: 1)")
+    add_number_argument(parser, "--seed", kind=integer(0), metavar="N",
+                        help="--collect: order of the trials (default: 1)")
+    parser.add_argument("--telemetry-dir", metavar="DIR",
                         help="--collect: root folder of the telemetry logs (default: timing_data)")
     parser.add_argument("--run-id", metavar="ID", help="--collect: telemetry file name (default: UTC time + random)")
     add_json_argument(parser)
@@ -89,6 +90,11 @@ def _area(text: str) -> Any:
         raise CalibrationError(f"--area {text!r}: give WxH, like 16x16") from None
 
 
+def _collect_robot(args: argparse.Namespace) -> str:
+    """The robot --collect logs as: --robot, else emulator for emu://, else mouse."""
+    return str(args.robot or ("emulator" if args.port.startswith("emu://") else "mouse"))
+
+
 def _collect(args: argparse.Namespace, model: Any) -> str:
     """Run the calibration plan on --port; returns the telemetry file written."""
     from firmware_bridge.collect import collect
@@ -96,15 +102,23 @@ def _collect(args: argparse.Namespace, model: Any) -> str:
     from micromouse.commands._board import ProgressBar
 
     port = args.port
+    args.telemetry_dir = args.telemetry_dir or "timing_data"
+    args.seed = 1 if args.seed is None else args.seed
+    args.repeats = args.repeats or 1
     if port.startswith("emu://"):
         from firmware_bridge.links.emu import parse_emu_url
+        from planner.calibrate import CalibrationError
         from planner.formats import load_maze
 
         options = parse_emu_url(port)
-        area = _area(args.area) if args.area else load_maze(options["maze"])
+        maze = load_maze(options["maze"])
+        area = _area(args.area) if args.area else maze
+        if area.width > maze.width or area.height > maze.height:   # it would drive into the outer wall
+            raise CalibrationError(f"--area {args.area}: larger than the emu:// maze {options['maze']} "
+                                   f"({maze.width}x{maze.height})")
     else:
         area = _area(args.area or "16x16")
-    robot = args.robot or ("emulator" if port.startswith("emu://") else "mouse")
+    robot = _collect_robot(args)
     from micromouse.commands._board import check_run_id
     from micromouse.output import output_folder
 
@@ -170,10 +184,20 @@ def run(args: argparse.Namespace) -> int:
     if args.collect:
         if not args.port:
             raise CalibrationError("--collect needs --port (a serial device or emu://?maze=FILE)")
+        if files:   # a robot mismatch found after the drive would waste it
+            given = read_runs(files, robot=args.robot)[0].robot
+            if given != _collect_robot(args):
+                raise CalibrationError(f"runs of robot {given!r}, but --collect logs robot "
+                                       f"{_collect_robot(args)!r}: calibrate one robot at a time "
+                                       "(--robot NAME names the mouse)", path=files[0])
         collected = _collect(args, model)
         files.append(collected)
-    elif args.port:
-        raise CalibrationError("--port is for --collect; to fit logged runs, name their CSV files")
+    else:
+        given = [flag for flag, value in (("--port", args.port), ("--area", args.area), ("--repeats", args.repeats),
+                                          ("--seed", args.seed), ("--telemetry-dir", args.telemetry_dir),
+                                          ("--run-id", args.run_id), ("--baud", args.baud)) if value is not None]
+        if given:
+            raise CalibrationError(f"{given[0]} is for --collect; to fit logged runs, name their CSV files")
     if not files:
         raise CalibrationError("no telemetry given: name CSV files or folders, or --collect with --port")
     runs = read_runs(files, robot=args.robot)

@@ -119,3 +119,33 @@ def test_loop_with_the_fast_truth_says_why_before_it_drives(capsys, tmp_path):
     line = one_line(capsys, ["loop", "--truth", "fast", "--out", str(out)])
     assert "fast.toml" in line and "1 ms clock" in line and "measured 0 s" not in line
     assert not out.exists()
+
+
+# ---- calibrate: --collect's options without --collect, a too large --area, robot mismatch ----
+
+STUART = MAZE.parents[1] / "timing_data" / "stuart"
+
+
+@pytest.mark.parametrize("flag, value", [("--area", "4x4"), ("--repeats", "3"), ("--seed", "0"),
+                                         ("--telemetry-dir", "x"), ("--run-id", "r"), ("--baud", "9600")])
+def test_a_collect_option_without_collect_is_refused(capsys, tmp_path, flag, value):
+    """Before: silently ignored, the fit ran and exited 0."""
+    line = one_line(capsys, ["calibrate", str(STUART), flag, value, "-o", str(tmp_path / "t.toml")])
+    assert f"{flag} is for --collect" in line
+    assert not (tmp_path / "t.toml").exists()
+
+
+def test_an_area_larger_than_the_emu_maze_is_refused_before_driving(capsys, tmp_path):
+    """Before: the mouse drove until it crashed into the maze's outer wall."""
+    line = one_line(capsys, ["calibrate", "--collect", "--port", f"emu://?maze={OPEN16}&truth=fast&speed=0",
+                             "--area", "17x16", "--telemetry-dir", str(tmp_path)])
+    assert "--area 17x16" in line and "16x16" in line and "crashed" not in line
+    assert not list(tmp_path.rglob("*.csv"))
+
+
+def test_collect_with_runs_of_another_robot_is_refused_before_driving(capsys, tmp_path):
+    """Before: the whole calibration plan was driven, then the fit refused the mix."""
+    out = json_error(capsys, ["calibrate", "--collect", "--port", f"emu://?maze={OPEN16}&truth=fast&speed=0",
+                              str(STUART), "--telemetry-dir", str(tmp_path)])
+    assert "'stuart'" in out["error"] and "'emulator'" in out["error"] and out["file"].startswith(str(STUART))
+    assert not list(tmp_path.rglob("*.csv"))
