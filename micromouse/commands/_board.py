@@ -195,11 +195,24 @@ def summary(args: argparse.Namespace, session: Any, loaded: Loaded | None, **ext
     if loaded is not None and loaded.file.predicted_s is not None:
         stats.predicted_s = loaded.file.predicted_s
     result.update(stats.as_json())
+    # telemetry is best effort (SPEC.md section 5): say how many executed commands measured_s lacks
+    result["telemetry_missing"] = max(0, stats.commands_executed - session.reported(0) - session.reported(1))
     recorder = session.recorder
     result["run_id"] = recorder.run_id if recorder is not None else None
     result["telemetry"] = str(recorder.path) if recorder is not None and recorder.rows else None
     result.update(extra)
     return result
+
+
+def measured_text(result: dict[str, Any]) -> str:
+    """``measured 21.06 s``, and when telemetry of executed commands was lost on the way (it is
+    best effort), of how many commands: a partial sum must not read as the whole run's time."""
+    text = f"measured {result['measured_s']:.2f} s"
+    missing = result.get("telemetry_missing") or 0
+    if missing:
+        executed = result["commands_executed"]
+        text += f" over the {executed - missing} of {executed} commands whose telemetry arrived"
+    return text
 
 
 def report(args: argparse.Namespace, result: dict[str, Any], text: str) -> None:

@@ -23,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
     from firmware_bridge.errors import Crashed
     from firmware_bridge.session import Session
     from micromouse.commands._board import (ProgressBar, fail_line, interrupted, load_program, make_recorder,
-                                            open_board, report, summary)
+                                            measured_text, open_board, report, summary)
     from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
 
     loaded = load_program(args) if args.program else None
@@ -39,8 +39,11 @@ def run(args: argparse.Namespace) -> int:
         result = summary(args, session, loaded)
         result["commands_executed"] = max(result["commands_executed"], result["telemetry_rows"],
                                           session.reported(1))
-        report(args, result, f"ran the stored program on {args.port}: {result['commands_executed']} commands "
-                             f"reported, measured {result['measured_s']:.2f} s"
+        if loaded is not None:   # the run went to its end: every command of the program ran
+            result["commands_executed"] = max(result["commands_executed"], len(loaded.program))
+        result["telemetry_missing"] = max(0, result["commands_executed"] - session.reported(1))
+        report(args, result, f"ran the stored program on {args.port}: {result['commands_executed']} commands, "
+                             f"{measured_text(result)}"
                              + (f"; telemetry: {result['telemetry']}" if result["telemetry"] else ""))
         return EXIT_OK
     except Crashed as error:

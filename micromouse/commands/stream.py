@@ -36,7 +36,8 @@ def run(args: argparse.Namespace) -> int:
     from firmware_bridge.errors import BadLinkURL, Crashed
     from firmware_bridge.session import RESUME_FILE, ResumeState, Session
     from micromouse.commands._board import (ProgressBar, fail_line, interrupted, load_program, make_recorder,
-                                            open_board, report, resume_hint, robot_name, summary)
+                                            measured_text, open_board, report, resume_hint, robot_name,
+                                            summary)
     from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS
 
     loaded = load_program(args)
@@ -67,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         result = summary(args, session, loaded, **extra)
         report(args, result, f"streamed {result['commands_executed']} of {len(loaded.program) - session.stream_first} "
                              f"commands to {args.port} in {result['elapsed_s']:.2f} s "
-                             f"(measured {result['measured_s']:.2f} s"
+                             f"({measured_text(result)}"
                              + (f", predicted {result['predicted_s']:.2f} s" if result["predicted_s"] else "")
                              + f"; {result['retransmits']} retransmits, {result['resets_seen']} resets)"
                              + (f"; telemetry: {result['telemetry']}" if result["telemetry"] else ""))

@@ -149,3 +149,23 @@ def test_collect_with_runs_of_another_robot_is_refused_before_driving(capsys, tm
                               str(STUART), "--telemetry-dir", str(tmp_path)])
     assert "'stuart'" in out["error"] and "'emulator'" in out["error"] and out["file"].startswith(str(STUART))
     assert not list(tmp_path.rglob("*.csv"))
+
+
+# ---- measured_s over lost telemetry says so ---------------------------------------------------
+
+def test_a_stream_that_lost_telemetry_says_over_how_many_commands_it_measured(capsys):
+    """Before: 'measured 10.90 s, predicted 21.79 s' for 7 commands of which 3 had no telemetry."""
+    port = f"emu://?maze={MAZE}&faults=0.02&speed=0"
+    assert main(["stream", str(MAZE), "--port", port, "--no-log", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    received = result["commands_executed"] - result["telemetry_missing"]
+    assert result["telemetry_missing"] > 0 and received >= 1   # this seed loses some (faults are seeded)
+    assert main(["stream", str(MAZE), "--port", port, "--no-log"]) == 0
+    line = capsys.readouterr().out
+    assert f"over the {received} of {result['commands_executed']} commands whose telemetry arrived" in line
+
+
+def test_a_stream_with_all_its_telemetry_has_none_missing(capsys):
+    assert main(["stream", str(MAZE), "--port", EMU, "--no-log", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["telemetry_missing"] == 0 and result["commands_executed"] == result["commands"]
