@@ -45,6 +45,7 @@ from protocol.config import LinkConfig
 from protocol.errors import MessageError, ProtocolTimeoutError
 from protocol.config import POSE_UNKNOWN, TELEMETRY_CRASHED
 from protocol.events import Crashed as CrashEvent
+from protocol.frames import MAX_WIRE
 from protocol.events import (Connected, Executed, LinkLost, LinkRestored, McuError, McuReset,
                              ProgramStored, RunFailed, RunFinished, RunLost, RunStarted, SessionLost,
                              Stopped, TelemetryReceived, UploadFailed, UploadRestarted)
@@ -224,6 +225,10 @@ class Session:
         got = self.link.bytes_read
         if got and bad:
             hint = f"{got} bytes arrived but no valid frame ({bad} bad): wrong --baud, or not micromouse firmware?"
+        elif got and self.link.baud and self.link.baud * self.connect_timeout / 10 < 2 * MAX_WIRE:
+            # a handshake's frames need more than the wait at this rate: the line is the reason
+            hint = (f"{got} bytes arrived, but the handshake cannot finish in "
+                    f"{self.connect_timeout:g} s at {self.link.baud} baud: use a faster --baud")
         elif got:
             hint = f"{got} bytes arrived but no answer to hello: not micromouse firmware?"
         else:

@@ -169,3 +169,10 @@ def test_a_stream_with_all_its_telemetry_has_none_missing(capsys):
     assert main(["stream", str(MAZE), "--port", EMU, "--no-log", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["telemetry_missing"] == 0 and result["commands_executed"] == result["commands"]
+
+
+def test_a_line_too_slow_for_the_handshake_says_so(capsys):
+    """Before: '21 bytes arrived but no answer to hello: not micromouse firmware?' at 50 baud."""
+    line = one_line(capsys, ["monitor", "--port", f"emu://?maze={MAZE}&speed=0", "--baud", "50",
+                             "--seconds", "0", "--no-log"])
+    assert "at 50 baud" in line and "use a faster --baud" in line and "not micromouse firmware" not in line
