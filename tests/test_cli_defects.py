@@ -187,3 +187,16 @@ def test_a_bare_pytest_collects_every_test_file(tmp_path) -> None:
                           capture_output=True, text=True, cwd=tmp_path, timeout=120,
                           env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+
+
+def test_an_output_folder_that_is_a_file_is_named_once(tmp_path, capsys) -> None:
+    from micromouse.output import OutputPathError, output_folder, output_path
+
+    file = tmp_path / "taken.txt"
+    file.write_text("x")
+    with pytest.raises(OutputPathError) as info:
+        output_folder(file)
+    assert str(info.value) == f"{file}: is a file, not a folder"
+    with pytest.raises(OutputPathError) as info:
+        output_path(file / "pic.png")
+    assert str(info.value) == f"{file / 'pic.png'}: {file} is a file, not a folder"
