@@ -46,7 +46,9 @@ def output_folder(folder: str | os.PathLike[str], *, about: str | os.PathLike[st
     if target.is_dir():
         return target
     if target.exists():
-        raise OutputPathError(about or folder, f"{os.fspath(folder)} is a file, not a folder")
+        if about is None or os.fspath(about) == os.fspath(folder):  # "X: X is a file" says X twice
+            raise OutputPathError(folder, "is a file, not a folder")
+        raise OutputPathError(about, f"{os.fspath(folder)} is a file, not a folder")
     try:
         target.mkdir(parents=True, exist_ok=True)
     except OSError as error:

@@ -73,6 +73,9 @@ def run(args: argparse.Namespace) -> int:
         size = (meta.width, meta.height)
     if profile != "pivot":
         raise PolicyError(f"the RL sim runs the pivot profile only, not {profile!r}")
+    if args.png:  # a path that cannot be written is named now, not after every maze has run
+        from micromouse.output import output_path
+        output_path(args.png, suffixes=(".png",))
     model = load_timing(timing)
 
     mazes, names, errors = [], [], []

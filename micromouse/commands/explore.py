@@ -75,7 +75,7 @@ def add_search_arguments(parser: argparse.ArgumentParser) -> None:
                              "front, left, right, back (default: front,left,right)")
     add_number_argument(parser, "--max-steps", kind=integer(1, 10_000_000), default=None, metavar="N",
                         help="give up after N cell steps (default: 10 per cell of the maze)")
-    parser.add_argument("--policy", metavar="NAME|FILE", default="search",
+    parser.add_argument("--policy", metavar="NAME|FILE", default=None,
                         help="rl only: a shipped search policy name or a checkpoint (default: search)")
 
 
@@ -84,8 +84,11 @@ def search_setup(args: argparse.Namespace, size: "tuple[int, int] | None" = None
     """The strategy and explorer config the search options describe; ``size``: the maze's
     width and height when known, to refuse a policy that cannot run it before loading it."""
     from planner.explore import ExploreConfig, FastestSearch, FloodFill, Sensors, Strategy
+    from planner.errors import PlanOptionError
     from planner.timing import load_timing
 
+    if args.policy is not None and args.strategy != "rl":  # as plan refuses --policy without rl
+        raise PlanOptionError(f"--policy applies to --strategy rl only, not {args.strategy}")
     model = load_timing(args.timing)
     config = ExploreConfig(model, search_profile=args.profile, fast_profile=args.fast_profile,
                            sensors=Sensors.parse(args.sensors), max_steps=args.max_steps)
@@ -97,10 +100,11 @@ def search_setup(args: argparse.Namespace, size: "tuple[int, int] | None" = None
     else:
         from planner.explore.learned import LearnedSearch, check_policy_size, search_policy_file
 
-        found = search_policy_file(args.policy)
+        policy = args.policy or "search"
+        found = search_policy_file(policy)
         if size is not None:
             check_policy_size(found, *size)
-        strategy = LearnedSearch.load(args.policy)
+        strategy = LearnedSearch.load(policy)
     return strategy, config
 
 
@@ -208,7 +212,12 @@ def run_over_link(args: argparse.Namespace) -> int:
     if not args.no_log:
         from firmware_bridge.recorder import TelemetryRecorder
 
+        from pathlib import Path
+
+        from micromouse.output import output_folder
+
         robot = args.robot or ("emulator" if emu_maze else "mouse")
+        output_folder(Path(args.telemetry_dir) / robot)  # name a folder that cannot be made first
         recorder = TelemetryRecorder(args.telemetry_dir, robot, timing=config.model, timing_name=args.timing,
                                      profile=args.profile, maze=truth)
     link = open_link(args.port, baud=args.baud)

@@ -101,8 +101,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         flag = "--" + f.name.replace("_", "-")
         kind = type(f.default)
         if kind is bool:
-            parser.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes"), default=f.default,
-                                metavar="BOOL", help=f"{_HELP.get(f.name, f.name)} (default: {f.default})")
+            parser.add_argument(flag, type=_boolean, default=f.default, metavar="BOOL",
+                                help=f"{_HELP.get(f.name, f.name)}: true or false (default: {f.default})")
         elif kind in (int, float):
             add_number_argument(parser, flag, kind=_RANGES[f.name], default=f.default,
                                 metavar="N" if kind is int else "X", help=_HELP.get(f.name, f.name))
@@ -112,6 +112,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                                 help=f"{_HELP.get(f.name, f.name)} (default: {f.default!r})")
     add_json_argument(parser)
     parser.set_defaults(func=run)
+
+
+_TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
+
+
+def _boolean(text: str) -> bool:
+    """An argparse ``type`` for a yes/no option: ``--curriculum maybe`` is refused in one line
+    rather than read as false."""
+    word = text.strip().lower()
+    if word in _TRUE:
+        return True
+    if word in _FALSE:
+        return False
+    raise argparse.ArgumentTypeError(f"{text!r} is not true or false (say true, false, yes, no, 1 or 0)")
 
 
 def _reproduce(args: argparse.Namespace) -> str:
@@ -141,6 +155,10 @@ def _check_early(args: argparse.Namespace) -> None:
     from planner.rl.mazesets import MazeSetSpecError, check_spec
     from planner.rl.ppo import resume_files
 
+    if args.profile != "pivot":
+        from planner.errors import PlanOptionError
+        raise PlanOptionError(f"--profile {args.profile}: the RL sim runs the pivot profile only "
+                              "(every command from rest to rest; docs/rl.md)")
     output_folder(args.out)
     for flag, spec in (("--maze-set", args.maze_set), ("--eval-set", args.eval_set)):
         try:
@@ -222,14 +240,19 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json({"policy": result.checkpoint, "curve": curve, "metrics": result.metrics})
     else:
+        from pathlib import Path
+
         m = result.metrics
-        print(f"best policy: {result.checkpoint}")
         print(f"steps: {m.get('step', 0)}, {m.get('steps_per_s', 0):.0f} steps/s, "
               f"{m.get('minutes', 0):.1f} min")
         print(f"last eval: success {_pct(m.get('eval_success_rate'))}, median ratio to fastest "
               f"{_num(m.get('eval_median_ratio_fastest'))}, gap closed {_pct(m.get('eval_gap_closed'))}")
+        # every writer says `wrote PATH`, as the interrupted run below does
+        if result.checkpoint:
+            print(f"wrote {result.checkpoint} (the best policy, by evaluation)")
+        print(f"wrote {Path(args.out) / 'metrics.json'}")
         if curve:
-            print(f"learning curve: {curve}")
+            print(f"wrote {curve} (the learning curve)")
     return EXIT_OK
 
 

@@ -21,6 +21,8 @@ from planner.errors import PlannerError
 FORMAT = "micromouse-rl-policy"
 FORMAT_VERSION = 1
 POLICY_DIR = Path(__file__).with_name("policies")
+#: the architecture kind of planner.explore.learned's search policies (same file format)
+SEARCH_ARCHITECTURE = "search-value-iteration-network"
 
 
 class PolicyError(PlannerError, ValueError):
@@ -137,6 +139,10 @@ def read_meta(policy: str | Path) -> tuple[Path, PolicyMeta]:
         raise PolicyError(f"{meta_path}: policy metadata without {error.args[0]!r}", path=str(meta_path)) from None
     except (TypeError, ValueError) as error:
         raise PolicyError(f"{meta_path}: bad policy metadata: {error}", path=str(meta_path)) from None
+    if meta.architecture.get("kind") == SEARCH_ARCHITECTURE:  # same format, another job
+        raise PolicyError(f"{weights}: a search policy (for explore or mms --strategy rl --policy), "
+                          "not a route policy (a route policy is what micromouse train writes, "
+                          "e.g. general)", path=str(weights))
     return weights, meta
 
 

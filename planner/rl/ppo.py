@@ -308,7 +308,8 @@ def _train(args: Args, mazes: Sequence[Maze] | None, eval_mazes: Sequence[Maze] 
     from planner.timing import load_timing
 
     if args.profile != "pivot":
-        raise ValueError(f"the RL sim runs the pivot profile only, not {args.profile!r}")
+        from planner.errors import PlanOptionError
+        raise PlanOptionError(f"the RL sim runs the pivot profile only, not {args.profile!r}")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
