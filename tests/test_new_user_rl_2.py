@@ -176,3 +176,17 @@ def test_a_file_where_the_out_folder_belongs_is_named_once(six, tmp_path) -> Non
     blocker.write_text("x")
     line = one_line(cli("train", six, "--out", blocker, *TINY).err)
     assert line.count(str(blocker)) == 1 and "is a file, not a folder" in line
+
+
+# ------------------------------------------------------------------------------ --json names the picture
+
+def test_explore_and_evaluate_json_name_the_png_they_wrote(six, sixteen, tmp_path) -> None:
+    # demo and calibrate report "png" under --json; explore and evaluate wrote one and said nothing
+    png = tmp_path / "e.png"
+    result = cli("explore", six, "--json", "--png", png)
+    assert result.code == 0 and json.loads(result.out)["png"] == str(png) and png.is_file()
+    over_link = cli("explore", "--port", f"emu://?maze={six}&speed=0", "--no-log", "--json", "--png", tmp_path / "l.png")
+    assert over_link.code == 0 and json.loads(over_link.out)["png"] == str(tmp_path / "l.png")
+    report = cli("evaluate", "bfs-greedy", sixteen, "--json", "--png", tmp_path / "v.png")
+    assert report.code == 0 and json.loads(report.out)["png"] == str(tmp_path / "v.png")
+    assert "png" not in json.loads(cli("explore", six, "--json").out)

@@ -137,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         report: dict = {"policy": args.policy, "timing": timing, "profile": profile, "mazes": rows,
                         "summary": summary, "errors": errors}
+        if args.png:  # the picture written, as demo and calibrate report theirs (null: none drawn)
+            report["png"] = args.png if any(r["route"] is not None for r in rows) else None
         if errors:  # exit status 2: the report is also an error, in the error vocabulary
             report.update(error=f"{plural(len(errors), 'maze')} of {len(args.mazes)} left out "
                                 "(see errors)", file=errors[0]["maze"])

@@ -145,7 +145,8 @@ def run(args: argparse.Namespace) -> int:
     if args.png:
         _draw(result, args.png, args.maze)
     if args.json:
-        print_json({"maze": args.maze, **result.as_json(), **({"interrupted": True} if interrupted else {})})
+        print_json({"maze": args.maze, **result.as_json(), **({"png": args.png} if args.png else {}),
+                    **({"interrupted": True} if interrupted else {})})
     else:
         _print(result, args, truth, interrupted=interrupted)
     if interrupted:
@@ -237,7 +238,8 @@ def run_over_link(args: argparse.Namespace) -> int:
     if args.png:
         _draw(result, args.png, maze_path)
     if args.json:
-        print_json({"maze": maze_path, "port": args.port, **outcome.as_json(), "telemetry": telemetry})
+        print_json({"maze": maze_path, "port": args.port, **outcome.as_json(), "telemetry": telemetry,
+                    **({"png": args.png} if args.png else {})})
     else:
         _print(result, args, maze)
         print(f"  over {args.port}: {outcome.batches} batches, {outcome.commands} commands"
