@@ -190,3 +190,19 @@ def test_explore_and_evaluate_json_name_the_png_they_wrote(six, sixteen, tmp_pat
     report = cli("evaluate", "bfs-greedy", sixteen, "--json", "--png", tmp_path / "v.png")
     assert report.code == 0 and json.loads(report.out)["png"] == str(tmp_path / "v.png")
     assert "png" not in json.loads(cli("explore", six, "--json").out)
+
+
+def test_evaluate_refuses_iterations_for_a_reference_agent(six) -> None:
+    # --iterations 5 with bfs-greedy was silently ignored
+    result = cli("evaluate", "bfs-greedy", six, "--iterations", "5")
+    assert result.code == 2 and "--iterations" in one_line(result.err)
+    assert cli("evaluate", "bfs-greedy", six).code == 0
+
+
+def test_explore_over_the_link_documents_its_null_predicted_s(six) -> None:
+    # json.md said predicted_s is null only without a timing model; explore --port has one
+    result = cli("explore", "--port", f"emu://?maze={six}&speed=0", "--no-log", "--json")
+    assert result.code == 0 and json.loads(result.out)["predicted_s"] is None
+    row = next(line for line in (ROOT / "docs" / "json.md").read_text(encoding="utf-8").splitlines()
+               if line.startswith("| `predicted_s` |"))
+    assert "explore --port" in row

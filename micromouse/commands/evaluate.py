@@ -66,6 +66,9 @@ def run(args: argparse.Namespace) -> int:
     from planner.timing import load_timing
 
     if args.policy in REFERENCE_AGENTS:
+        if args.iterations is not None:  # was silently ignored
+            raise PolicyError(f"--iterations sets a network policy's backups; the reference agent "
+                              f"{args.policy} has none")
         timing, profile, size = args.timing or "classic", args.profile or "pivot", None
     else:
         _, meta = read_meta(args.policy)  # the JSON only: torch is loaded once the mazes fit
