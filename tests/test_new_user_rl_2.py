@@ -206,3 +206,25 @@ def test_explore_over_the_link_documents_its_null_predicted_s(six) -> None:
     row = next(line for line in (ROOT / "docs" / "json.md").read_text(encoding="utf-8").splitlines()
                if line.startswith("| `predicted_s` |"))
     assert "explore --port" in row
+
+
+def test_mms_help_names_every_exit_status_it_gives() -> None:
+    # said "1 when there is no route"; --max-steps running out is 1 too, bad options 2
+    from fake_mms import FakeMms
+    from planner.explore import ExploreConfig, FloodFill
+    from planner.explore.mms import MmsClient
+    from planner.timing import load_timing
+
+    fake = FakeMms(generate("braid", 8, 8, seed=5, contest=True))
+    replies: list[str] = []
+
+    def send(line: str) -> None:
+        reply = fake.handle(line)
+        if reply is not None:
+            replies.append(reply)
+
+    client = MmsClient(send, lambda: replies.pop(0) + "\n", FloodFill(),
+                       ExploreConfig(load_timing("classic"), max_steps=2), log=lambda text: None)
+    assert client.run() == 1
+    text = " ".join(build_parser()._subparsers._group_actions[0].choices["mms"].format_help().split())
+    assert "--max-steps steps without finishing" in text and "2 on bad options" in text

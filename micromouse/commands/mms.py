@@ -15,7 +15,8 @@ micromouse explore FILE, which reads the G cells.
 mms scores runs from the start cell to the centre: it records the search's first arrival
 at the centre as one and the fast run as another, and its best-run statistics keep the
 better of them. Exits 0 once the fast run reached the goal (mms marks the
-run complete only then), 1 when there is no route.
+run complete only then), 1 when the search fails (no route to the centre, or --max-steps
+steps without finishing), 2 on bad options or a simulator that stops answering.
 """
 
 from __future__ import annotations
