@@ -66,6 +66,9 @@ def run(args: argparse.Namespace) -> int:
     from planner.timing import load_timing
 
     if args.policy in REFERENCE_AGENTS:
+        if args.iterations is not None:  # was silently ignored
+            raise PolicyError(f"--iterations sets a network policy's backups; the reference agent "
+                              f"{args.policy} has none")
         timing, profile, size = args.timing or "classic", args.profile or "pivot", None
     else:
         _, meta = read_meta(args.policy)  # the JSON only: torch is loaded once the mazes fit
@@ -73,6 +76,9 @@ def run(args: argparse.Namespace) -> int:
         size = (meta.width, meta.height)
     if profile != "pivot":
         raise PolicyError(f"the RL sim runs the pivot profile only, not {profile!r}")
+    if args.png:  # a path that cannot be written is named now, not after every maze has run
+        from micromouse.output import output_path
+        output_path(args.png, suffixes=(".png",))
     model = load_timing(timing)
 
     mazes, names, errors = [], [], []
@@ -134,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         report: dict = {"policy": args.policy, "timing": timing, "profile": profile, "mazes": rows,
                         "summary": summary, "errors": errors}
+        if args.png:  # the picture written, as demo and calibrate report theirs (null: none drawn)
+            report["png"] = args.png if any(r["route"] is not None for r in rows) else None
         if errors:  # exit status 2: the report is also an error, in the error vocabulary
             report.update(error=f"{plural(len(errors), 'maze')} of {len(args.mazes)} left out "
                                 "(see errors)", file=errors[0]["maze"])
