@@ -69,17 +69,20 @@ class TimingModelError(PlannerError, ValueError):
     where it stands when the model came from a file."""
 
     def __init__(self, message: str, *, key: str | None = None, path: str | None = None,
-                 line: int | None = None) -> None:
+                 line: int | None = None, column: int | None = None) -> None:
         self.reason = message
         self.key = key
         self.path = path
         self.line = line
+        self.column = column
         super().__init__(self._render())
 
     def _render(self) -> str:
         where = ""
         if self.path is not None:
-            where = self.path + (f":{self.line}" if self.line is not None else "") + ": "
+            where = (self.path + (f":{self.line}" if self.line is not None else "")
+                     + (f":{self.column}" if self.line is not None and self.column is not None else "")
+                     + ": ")
         return where + (f"{self.key}: " if self.key else "") + self.reason
 
     def located(self, path: str, line: int | None) -> "TimingModelError":

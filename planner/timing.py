@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
@@ -285,11 +286,12 @@ def _table(data: Mapping[str, Any], key: str, label: str, keys: Mapping[str, boo
     table = data.get(key, {})
     if not isinstance(table, Mapping):
         raise TimingModelError("must be a table", key=full)
+    inside = f"{full}." if full else ""  # top-level keys are named bare (cell_m, not .cell_m)
     for extra in sorted(set(table) - set(keys)):
-        raise TimingModelError(f"unknown key (known here: {', '.join(keys)})", key=f"{full}.{extra}")
+        raise TimingModelError(f"unknown key (known here: {', '.join(keys)})", key=f"{inside}{extra}")
     for name, required in keys.items():
         if required and name not in table:
-            raise TimingModelError("missing (required)", key=f"{full}.{name}")
+            raise TimingModelError("missing (required)", key=f"{inside}{name}")
     return table
 
 
@@ -390,7 +392,12 @@ def loads_timing(text: str, *, name: str | None = None, path: str | None = None)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
-        raise TimingModelError(f"bad TOML: {error}", path=path) from None
+        # tomllib puts the place at the end, "(at line 17, column 9)"; say it as file:line:col
+        where = re.search(r"\s*\(at line (\d+), column (\d+)\)$", str(error))
+        if where is None or path is None:
+            raise TimingModelError(f"bad TOML: {error}", path=path) from None
+        raise TimingModelError(f"bad TOML: {str(error)[:where.start()]}", path=path,
+                               line=int(where.group(1)), column=int(where.group(2))) from None
     try:
         return from_dict(data, name=name)
     except TimingModelError as error:
