@@ -182,7 +182,7 @@ def test_maz_disagreement_is_kept_as_wall_and_named() -> None:
     parsed = parse_maze(bytes(cells))
     assert parsed.maze.wall((0, 3), Heading.EAST) == WallState.WALL
     assert [(p.code, p.cells) for p in parsed.problems] == [(WALL_DISAGREEMENT, ((0, 3), (1, 3)))]
-    assert "(0, 3)" in parsed.problems[0].message and "(1, 3)" in parsed.problems[0].message
+    assert "(0,3)" in parsed.problems[0].message and "(1,3)" in parsed.problems[0].message
 
 
 def test_num_disagreement_is_kept_as_wall_and_named() -> None:

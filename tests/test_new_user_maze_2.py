@@ -55,3 +55,43 @@ def test_an_unknown_top_level_key_is_named_as_written_with_its_line(tmp_path, ca
     empty.write_text("")
     assert main(["plan", HEADLINE, "--planner", "fastest", "--timing", str(empty)]) == 2
     assert capsys.readouterr().err.strip() == f"micromouse: {empty}: cell_m: missing (required)"
+
+
+# ----------------------------------------------------------------- cells as (x,y) in file errors
+
+def _check_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    main(["maze", "check", *argv])
+    captured = capsys.readouterr()
+    return captured.err + captured.out
+
+
+@pytest.mark.parametrize("name, data, cell_text", [
+    # a .num with one cell listed twice, and one with a cell missing
+    ("twice.num", b"0 0 1 0 1 1\n0 0 1 0 1 1\n", "cell (0,0) is listed twice"),
+    ("gap.num", b"0 0 0 1 1 1\n1 0 1 1 1 0\n1 1 1 1 0 0\n", "the first (0,1)"),
+    # a .maz byte with a fifth bit, in cell (0,5)
+    ("bits.maz", bytes([0x0F] * 5 + [0x1F] + [0x0F] * 250), "(cell (0,5))"),
+    # a text cell with a stray mark in its middle
+    ("mark.txt", b"o---o\n| x |\no---o\n", "in cell (0,0)"),
+])
+def test_file_errors_write_cells_as_every_message_does(tmp_path, capsys, name, data, cell_text) -> None:
+    """Format errors wrote cells as Python tuples, ``(0, 5)``; every other message ``(0,5)``."""
+    path = tmp_path / name
+    path.write_bytes(data)
+    assert cell_text in _check_line([str(path)], capsys)
+
+
+def test_a_wall_disagreement_writes_its_cells_as_every_message_does(tmp_path, capsys) -> None:
+    cells = bytearray([0x00] * 256)
+    for x in range(16):            # the outer walls, on both sides where they are inner
+        for y in range(16):
+            i = x * 16 + y
+            cells[i] |= (0x01 if y == 15 else 0) | (0x04 if y == 0 else 0)
+            cells[i] |= (0x02 if x == 15 else 0) | (0x08 if x == 0 else 0)
+    cells[5] |= 0x01                # (0,5) says it has a north wall, (0,6) does not
+    path = tmp_path / "one-sided.maz"
+    path.write_bytes(bytes(cells))
+    code, result = run_json(["maze", "check", str(path), "--json"], capsys)
+    (problem,) = [p for p in result["files"][0]["problems"] if p["code"] == "wall-disagreement"]
+    assert problem["message"] == ("the wall between (0,5) and (0,6): (0,5) has a wall on its "
+                                  "north side, (0,6) has none (kept as a wall)")

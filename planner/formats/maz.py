@@ -13,7 +13,7 @@ import numpy as np
 from planner.errors import MazeFormatError
 from planner.formats.common import MazeWriteError
 from planner.formats.sides import sides_from_maze, walls_from_sides
-from planner.maze import Maze
+from planner.maze import Maze, cell_text
 from planner.problems import Problem
 
 SIZES = {256: 16, 1024: 32}
@@ -30,7 +30,7 @@ def parse_maz(data: bytes) -> tuple[Maze, tuple[Problem, ...]]:
     bad = np.nonzero(cells > 0x0F)[0]
     if bad.size:
         i = int(bad[0])
-        raise MazeFormatError(f"not a binary .maz: byte {i} (cell ({i // n}, {i % n})) is 0x{cells[i]:02x}: "
+        raise MazeFormatError(f"not a binary .maz: byte {i} (cell {cell_text((i // n, i % n))}) is 0x{cells[i]:02x}: "
                               ".maz bytes hold four wall bits (0x00..0x0f)")
     sides = (cells.reshape(n, n)[:, :, None] & _BITS) != 0  # [x, y, heading]
     horizontal, vertical, problems = walls_from_sides(sides)

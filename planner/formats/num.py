@@ -14,7 +14,7 @@ import numpy as np
 from planner.errors import MazeFormatError
 from planner.formats.common import MazeWriteError
 from planner.formats.sides import sides_from_maze, walls_from_sides
-from planner.maze import MAX_SIZE, Cell, Maze
+from planner.maze import MAX_SIZE, Cell, Maze, cell_text
 from planner.problems import Problem
 
 _TOKEN = re.compile(r"\S+")
@@ -50,7 +50,7 @@ def parse_num(text: str) -> tuple[Maze, tuple[Problem, ...]]:
             values.append(value)
         cell = (values[0], values[1])
         if cell in entries:
-            raise MazeFormatError(f"cell {cell} is listed twice (first on line "
+            raise MazeFormatError(f"cell {cell_text(cell)} is listed twice (first on line "
                                   f"{entries[cell][0]})", line=number, column=tokens[0].start() + 1)
         entries[cell] = (number, (values[2], values[3], values[4], values[5]))
     if not entries:
@@ -60,7 +60,7 @@ def parse_num(text: str) -> tuple[Maze, tuple[Problem, ...]]:
     missing = [(x, y) for y in range(height) for x in range(width) if (x, y) not in entries]
     if missing:
         raise MazeFormatError(f"{len(missing)} of the {width}x{height} cells are not listed, "
-                              f"the first {missing[0]}", line=last_line)
+                              f"the first {cell_text(missing[0])}", line=last_line)
     sides = np.zeros((width, height, 4), np.uint8)
     for (x, y), (_, walls) in entries.items():
         sides[x, y] = walls

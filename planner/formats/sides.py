@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.maze import Cell, Heading, Maze, WallState
+from planner.maze import Cell, Heading, Maze, WallState, cell_text
 from planner.problems import WALL_DISAGREEMENT, Problem
 
 # sides[x, y, heading] is 1 where cell (x, y) says it has a wall on that side.
@@ -49,8 +49,8 @@ def walls_from_sides(sides: Sides) -> tuple[np.ndarray, np.ndarray, tuple[Proble
 def _disagreement(a: Cell, b: Cell, claimant: Cell, side: Heading) -> Problem:
     other = b if claimant == a else a
     return Problem(WALL_DISAGREEMENT,
-                   f"the wall between {a} and {b}: {claimant} has a wall on its "
-                   f"{side.name.lower()} side, {other} has none (kept as a wall)", (a, b))
+                   f"the wall between {cell_text(a)} and {cell_text(b)}: {cell_text(claimant)} has a wall "
+                   f"on its {side.name.lower()} side, {cell_text(other)} has none (kept as a wall)", (a, b))
 
 
 def sides_from_maze(maze: Maze) -> Sides:

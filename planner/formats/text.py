@@ -118,7 +118,7 @@ def parse_text(text: str) -> Maze:
                     continue
                 offset = next((k for k, c in enumerate(interior)
                                if c != " " and not (k == 1 and c in "SG")), 0)
-                raise _fail(f"stray character {interior[offset]!r} in cell ({i}, {y}): expected "
+                raise _fail(f"stray character {interior[offset]!r} in cell {cell_text((i, y))}: expected "
                             "' ', 'S' (start) or 'G' (goal) in the middle", number,
                             4 * i + 2 + offset)
     if len(starts) > 1:
