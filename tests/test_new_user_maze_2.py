@@ -95,3 +95,50 @@ def test_a_wall_disagreement_writes_its_cells_as_every_message_does(tmp_path, ca
     (problem,) = [p for p in result["files"][0]["problems"] if p["code"] == "wall-disagreement"]
     assert problem["message"] == ("the wall between (0,5) and (0,6): (0,5) has a wall on its "
                                   "north side, (0,6) has none (kept as a wall)")
+
+
+# ----------------------------------------------------------------- maze generate / convert -o
+
+def test_generate_names_the_output_file_the_format_cannot_hold(tmp_path, capsys) -> None:
+    """``generate --size 8x8 -o x.maz`` said what .maz holds but not which file (file null)."""
+    out = str(tmp_path / "x.maz")
+    code, result = run_json(["maze", "generate", "--size", "8x8", "-o", out, "--json"], capsys)
+    assert code == 2
+    assert result == {"error": f"{out}: the .maz format holds 16x16 or 32x32 mazes, not 8x8",
+                      "file": out}
+
+
+def test_generate_refuses_an_unknown_suffix_first_naming_the_file_and_format(tmp_path, capsys) -> None:
+    out = str(tmp_path / "x.bogus")
+    code, result = run_json(["maze", "generate", "-o", out, "--json"], capsys)
+    assert code == 2 and result["file"] == out
+    assert result["error"].startswith(f"{out}: cannot tell the format from the suffix .bogus")
+    assert result["error"].endswith("or give --format")
+
+
+def test_convert_names_a_missing_suffix_without_quotes(tmp_path, capsys) -> None:
+    out = str(tmp_path / "noext")
+    code, result = run_json(["maze", "convert", HEADLINE, "-o", out, "--json"], capsys)
+    assert code == 2 and "from the suffix (none):" in result["error"]
+
+
+def test_generate_help_states_every_range(capsys) -> None:
+    """--seed said no range; both now go through add_number_argument (range in the help)."""
+    with pytest.raises(SystemExit):
+        main(["maze", "generate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "random seed (range >= 0; default: 0)" in text
+    assert "(range 0..1)" in text.rsplit("--braid-fraction F", 1)[1].split("-o FILE", 1)[0]
+    with pytest.raises(SystemExit):
+        main(["maze", "generate", "--seed", "-1"])
+    assert "argument --seed: -1 is outside >= 0" in capsys.readouterr().err
+
+
+def test_generate_refuses_a_braid_fraction_its_kind_ignores(capsys) -> None:
+    """``--kind perfect --braid-fraction 0.3`` silently made a perfect maze (plan refuses a
+    --turn-cost its planner ignores; generate now does the same)."""
+    code, result = run_json(["maze", "generate", "--braid-fraction", "0.3", "--json"], capsys)
+    assert code == 2 and result["file"] is None
+    assert result["error"] == "--braid-fraction applies to --kind partial-braid only, not perfect"
+    code, result = run_json(["maze", "generate", "--kind", "partial-braid", "--json"], capsys)
+    assert code == 0 and result["braid_fraction"] == 0.5

@@ -193,9 +193,12 @@ def save_maze(maze: Maze, path: str | os.PathLike[str], fmt: str | None = None) 
         fmt = SUFFIX_FORMATS.get(suffix)
         if fmt is None:
             raise MazeWriteError(f"{name}: cannot tell the maze format from the suffix "
-                                 f"{suffix!r}: use one of {', '.join(SUFFIX_FORMATS)} or name "
-                                 "the format")
-    data = dump_maze(maze, fmt)
+                                 f"{suffix or '(none)'}: use one of {', '.join(SUFFIX_FORMATS)} "
+                                 "or name the format", path=name)
+    try:
+        data = dump_maze(maze, fmt)
+    except MazeWriteError as error:  # what the format cannot hold: say which file was asked for
+        raise MazeWriteError(f"{name}: {error}", path=name) from None
     target = Path(name)
     partial = target.with_name(f".{target.name}.partial")
     try:

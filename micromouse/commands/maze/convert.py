@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     fmt = args.format or SUFFIX_FORMATS.get(Path(out).suffix.lower())
     if fmt is None:
         raise MazeWriteError(f"{out}: cannot tell the format from the suffix "
-                             f"{Path(out).suffix or '(none)'!r}: end the name in "
+                             f"{Path(out).suffix or '(none)'}: end the name in "
                              f"{', '.join(SUFFIX_FORMATS)} or give --format", path=out)
     output_path(out)
     maze = read_maze(args.maze).maze
@@ -75,10 +75,7 @@ def run(args: argparse.Namespace) -> int:
                                  path=out)
         maze = maze.known()
     notes = lost_marks(maze, fmt)
-    try:
-        save_maze(maze, out, fmt)
-    except MazeWriteError as error:
-        raise MazeWriteError(f"{out}: {error}", path=out) from None
+    save_maze(maze, out, fmt)  # its errors name OUT
     for note in notes:
         print(f"micromouse: note: {out}: {note}", file=sys.stderr)
     if args.json:

@@ -13,7 +13,7 @@ import argparse
 import re
 import sys
 
-from micromouse.options import plain
+from micromouse.options import add_number_argument, integer, number, plain
 
 KINDS = ("perfect", "braid", "partial-braid", "labyrinth")   # planner.generate.MAZE_KINDS
 FORMATS = ("text", "maz", "num")
@@ -30,28 +30,6 @@ def parse_size(text: str) -> tuple[int, int]:
     return width, height
 
 
-def parse_seed(text: str) -> int:
-    """A non-negative integer."""
-    try:
-        seed = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seed {text!r} is not an integer") from None
-    if seed < 0:
-        raise argparse.ArgumentTypeError(f"seed {seed} is negative")
-    return seed
-
-
-def parse_fraction(text: str) -> float:
-    """A number in 0..1."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"braid fraction {text!r} is not a number") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"braid fraction {text} is outside 0..1")
-    return value
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("generate", help="generate a maze from a seed", description=plain(__doc__))
     parser.add_argument("--kind", choices=KINDS, default="perfect",
@@ -60,13 +38,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(default: perfect)")
     parser.add_argument("--size", type=parse_size, default=(16, 16), metavar="WxH",
                         help="maze size, each side 1..64 (default: 16x16)")
-    parser.add_argument("--seed", type=parse_seed, default=0, help="random seed (default: 0)")
+    add_number_argument(parser, "--seed", kind=integer(0), default=0, metavar="SEED",
+                        help="random seed")
     parser.add_argument("--contest", action="store_true",
                         help="classic rules: start walled on three sides, centre 2x2 goal with "
                              "one entrance, every post but the centre's touched by a wall")
-    parser.add_argument("--braid-fraction", type=parse_fraction, default=0.5, metavar="F",
-                        help="partial-braid: the fraction of dead ends removed, rounded half "
-                             "up (default: 0.5)")
+    add_number_argument(parser, "--braid-fraction", kind=number(0.0, 1.0), default=None,
+                        metavar="F", help="partial-braid only: the fraction of dead ends "
+                                          "removed, rounded half up (default: 0.5)")
     parser.add_argument("-o", "--output", metavar="FILE",
                         help="write the maze here (default: print it to stdout)")
     parser.add_argument("--format", choices=FORMATS,
@@ -83,7 +62,22 @@ def run(args: argparse.Namespace) -> int:
     from planner.generate import dead_ends, generate
 
     if args.output is not None:
-        output_path(args.output)  # refuse a folder outside this one before any work
+        from pathlib import Path
+
+        from planner.formats import SUFFIX_FORMATS, MazeWriteError
+
+        suffix = Path(args.output).suffix.lower()
+        if args.format is None and suffix not in SUFFIX_FORMATS:
+            raise MazeWriteError(f"{args.output}: cannot tell the format from the suffix "
+                                 f"{suffix or '(none)'}: end the name in "
+                                 f"{', '.join(SUFFIX_FORMATS)} or give --format", path=args.output)
+        output_path(args.output)  # a folder that cannot be made is refused before any work
+    if args.braid_fraction is not None and args.kind != "partial-braid":
+        from planner.errors import PlanOptionError
+
+        raise PlanOptionError(f"--braid-fraction applies to --kind partial-braid only, not {args.kind}")
+    if args.braid_fraction is None:
+        args.braid_fraction = 0.5
     width, height = args.size
     maze = generate(args.kind, width, height, seed=args.seed, contest=args.contest,
                     braid_fraction=args.braid_fraction)
