@@ -142,3 +142,36 @@ def test_generate_refuses_a_braid_fraction_its_kind_ignores(capsys) -> None:
     assert result["error"] == "--braid-fraction applies to --kind partial-braid only, not perfect"
     code, result = run_json(["maze", "generate", "--kind", "partial-braid", "--json"], capsys)
     assert code == 0 and result["braid_fraction"] == 0.5
+
+
+# ----------------------------------------------------------------- export
+
+def _sixteen(tmp_path: Path, seed: int) -> str:
+    path = tmp_path / f"m{seed}.txt"
+    assert main(["maze", "generate", "--kind", "braid", "--seed", str(seed), "--contest",
+                 "-o", str(path)]) == 0
+    return str(path)
+
+
+def test_export_table_crc32_tells_two_tables_apart(tmp_path, capsys) -> None:
+    """The CRC of a file that ends in its own CRC is one constant: every table reported
+    crc32 0x2144df1c. It is now the CRC the file stores (of every byte before it)."""
+    pytest.importorskip("torch")
+    seen = []
+    for seed in (1, 2):
+        out = tmp_path / f"t{seed}.mmlt"
+        maze = _sixteen(tmp_path, seed)
+        capsys.readouterr()
+        code, result = run_json(["export", "general", "--format", "table", "--maze", maze,
+                                 "-o", str(out), "--json"], capsys)
+        assert code == 0
+        data = out.read_bytes()
+        assert result["crc32"] == f"0x{int.from_bytes(data[-4:], 'little'):08x}"
+        seen.append(result["crc32"])
+    assert seen[0] != seen[1]
+
+
+def test_export_option_error_says_a_table_not_an_table(capsys) -> None:
+    assert main(["export", "general", "--format", "c-header", "--timing", "stuart",
+                 "-o", "never.h"]) == 2
+    assert "(a c-header export has no predicted time)" in capsys.readouterr().err

@@ -54,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     if args.format in ("table", "program") and not args.maze:
         raise PolicyError(f"--format {args.format} needs --maze (the maze the policy will run)")
     if args.timing is not None and args.format != "program":
-        raise PolicyError(f"--timing is for --format program only (an {args.format} export has no predicted time)")
+        article = "an" if args.format == "onnx" else "a"
+        raise PolicyError(f"--timing is for --format program only ({article} {args.format} export "
+                          "has no predicted time)")
     if args.no_logits and args.format != "onnx":
         raise PolicyError("--no-logits is for --format onnx only")
     _, meta_ = read_meta(args.policy)  # the JSON only: refuse a misfit before torch is loaded
@@ -77,7 +79,10 @@ def run(args: argparse.Namespace) -> int:
         raise write_failed(args.output, error) from None
     data = target.read_bytes()
     result["file_bytes"] = len(data)
-    result["crc32"] = f"0x{zlib.crc32(data) & 0xFFFFFFFF:08x}"
+    # A table file ends in the CRC of every byte before it, and the CRC of such a file with its
+    # own CRC appended is one constant (0x2144df1c) for every table: name the stored one.
+    checked = data[:-4] if args.format == "table" else data
+    result["crc32"] = f"0x{zlib.crc32(checked) & 0xFFFFFFFF:08x}"
     if args.json:
         print_json(result)
     else:
