@@ -175,3 +175,42 @@ def test_export_option_error_says_a_table_not_an_table(capsys) -> None:
     assert main(["export", "general", "--format", "c-header", "--timing", "stuart",
                  "-o", "never.h"]) == 2
     assert "(a c-header export has no predicted time)" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- maze show, plan --planner rl
+
+def _help(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    with pytest.raises(SystemExit):
+        main([*argv, "--help"])
+    return " ".join(capsys.readouterr().out.split())
+
+
+def test_show_help_says_no_route_is_drawn_without_route(capsys) -> None:
+    """--route said "(default: bfs)", but without --route no route is drawn."""
+    text = _help(["maze", "show"], capsys)
+    assert "(default: bfs)" not in text and "--route alone: bfs" in text
+    assert main(["maze", "show", HEADLINE]) == 0
+    assert "moves" not in capsys.readouterr().out   # the maze alone
+
+
+def test_show_names_the_model_a_route_is_timed_under(capsys) -> None:
+    """``show --route fastest`` printed "…, 7.57 s" with no model; the default models of the
+    planners differ (fastest: stuart, rl: the policy's), so the time must say which."""
+    assert main(["maze", "show", HEADLINE, "--route", "fastest", "--profile", "diagonal"]) == 0
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert last == "fastest: 13 moves, 2 turns, predicted 7.570 s (stuart, diagonal)"
+
+
+def test_plan_rl_is_timed_by_the_policy_model_as_help_and_docs_say(tmp_path, capsys) -> None:
+    """plan's help and docs/timing.md said rl is untimed without --timing; it is timed under
+    the policy's own model (classic for general)."""
+    pytest.importorskip("torch")
+    maze = _sixteen(tmp_path, 3)
+    capsys.readouterr()
+    code, result = run_json(["plan", maze, "--planner", "rl", "--json"], capsys)
+    assert code == 0 and result["timing"] == "classic" and result["time_s"] is not None
+    text = _help(["plan"], capsys)
+    assert "none for bfs and dijkstra" in text and "rl: the policy's own model" in text
+    timing_doc = " ".join((ROOT / "docs" / "timing.md").read_text().split())
+    assert "with another planner is untimed" not in timing_doc
+    assert "`plan --planner rl` uses the policy's own model" in timing_doc

@@ -22,9 +22,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--planner", choices=PLANNERS, default="bfs",
                         help="bfs (fewest moves), dijkstra (with --turn-cost), fastest "
                              "(least predicted time) or rl (a trained policy) (default: bfs)")
-    add_timing_argument(parser, purpose="fills time_s (default: none for bfs, dijkstra and "
-                                        "rl, which are then untimed; stuart for fastest, as "
-                                        "in every command on a known maze: docs/timing.md)")
+    add_timing_argument(parser, purpose="fills time_s (default: none for bfs and dijkstra, "
+                                        "which are then untimed; stuart for fastest, as in "
+                                        "every command on a known maze; rl: the policy's own "
+                                        "model, classic for general: docs/timing.md)")
     add_profile_argument(parser, purpose="with bfs or dijkstra and --timing, their route is "
                                          "run as fast as it allows (default: pivot)")
     add_number_argument(parser, "--turn-cost", kind=number(0, 1000), default=None, metavar="CELLS",

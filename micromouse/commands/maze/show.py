@@ -17,10 +17,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                             description=plain(__doc__))
     parser.add_argument("maze", metavar="MAZE", help="maze file (text grid, .maz or .num)")
     parser.add_argument("--route", nargs="?", const="bfs", choices=PLANNERS,
-                        help="draw the route of this planner (default: bfs)")
+                        help="draw the route of this planner (--route alone: bfs; without "
+                             "--route or --compare the maze is drawn with no route)")
     parser.add_argument("--compare", action="store_true",
                         help="draw the BFS and the fastest route together (needs --png)")
-    add_timing_argument(parser, purpose="for fastest and --compare (default: stuart)")
+    add_timing_argument(parser, purpose="times the route (fastest, rl and --compare: their "
+                                        "default model when not given; bfs and dijkstra are "
+                                        "untimed without it)")
     add_profile_argument(parser, purpose="the command set routes are run with (default: pivot)")
     parser.add_argument("--png", metavar="FILE.png", help="write a picture to FILE.png instead "
                                                          "of drawing in the terminal")
@@ -54,6 +57,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.png}")
         return 0
     print(render_text(maze, outcomes[0].route if outcomes else None))
-    for outcome in outcomes:
-        print(outcome.summary)
+    from micromouse.words import plural
+
+    for outcome in outcomes:  # plan's line: the time says which model and profile it is under
+        time_text = ("" if outcome.time_s is None else
+                     f", predicted {outcome.time_s:.3f} s ({outcome.timing}, {outcome.profile})")
+        print(f"{outcome.planner}: {plural(outcome.moves, 'move')}, "
+              f"{plural(outcome.turns, 'turn')}{time_text}")
     return 0
