@@ -214,3 +214,15 @@ def test_plan_rl_is_timed_by_the_policy_model_as_help_and_docs_say(tmp_path, cap
     timing_doc = " ".join((ROOT / "docs" / "timing.md").read_text().split())
     assert "with another planner is untimed" not in timing_doc
     assert "`plan --planner rl` uses the policy's own model" in timing_doc
+
+
+# ----------------------------------------------------------------- compare
+
+def test_compare_never_prints_none_for_a_maze(tmp_path, capsys) -> None:
+    """A maze whose start is its goal has no share saved (0 s of 0 s): the summary printed
+    "largest share saved: - on None"."""
+    one = tmp_path / "one.txt"
+    one.write_text("o---o\n| S |\no---o\n")
+    assert main(["compare", str(one)]) == 0
+    out = capsys.readouterr().out
+    assert "None" not in out and "1 of 1 maze compared" in out

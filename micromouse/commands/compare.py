@@ -86,5 +86,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"saved: median {_fmt(s.median_saved_s, '.3f')} s ({_pct(s.median_saved_fraction)}), "
                   f"mean {_fmt(s.mean_saved_s, '.3f')} s ({_pct(s.mean_saved_fraction)})")
             print(f"  most seconds saved: {_fmt(s.max_saved_s, '.3f')} s on {s.max_saved_s_maze}")
-            print(f"  largest share saved: {_pct(s.max_saved_fraction)} on {s.max_saved_fraction_maze}")
+            if s.max_saved_fraction_maze is not None:  # no share where every BFS time is 0
+                print(f"  largest share saved: {_pct(s.max_saved_fraction)} on {s.max_saved_fraction_maze}")
     return EXIT_PROBLEMS if any(r.reason is not None for r in rows) else EXIT_OK
