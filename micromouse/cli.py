@@ -33,8 +33,23 @@ def _version() -> str:
         return "unknown"
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, whose usage errors (a bad option value) are also the JSON error object on
+    stdout when ``--json`` was asked for: docs/json.md promises one for every failure.
+    Subparsers are made of the same class."""
+
+    json_errors = False
+
+    def error(self, message: str):  # type: ignore[no-untyped-def]
+        if _Parser.json_errors:
+            from micromouse.output import print_json
+
+            print_json({"error": message, "file": None})
+        super().error(message)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="micromouse",
         description="From a known maze to a fast run: check mazes, plan routes, time them, "
                     "and run them on a mouse or its emulator.")
@@ -51,6 +66,8 @@ def error_json(error: BaseException) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    _Parser.json_errors = "--json" in argv
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -226,3 +226,26 @@ def test_compare_never_prints_none_for_a_maze(tmp_path, capsys) -> None:
     assert main(["compare", str(one)]) == 0
     out = capsys.readouterr().out
     assert "None" not in out and "1 of 1 maze compared" in out
+
+
+# ----------------------------------------------------------------- --json and argparse
+
+@pytest.mark.parametrize("argv", [
+    ["plan", HEADLINE, "--planner", "dijkstra", "--turn-cost", "nan", "--json"],
+    ["maze", "check", "--json", "--rules", "bogus", HEADLINE],
+    ["maze", "generate", "--seed", "-1", "--json"],
+    ["compare", "--json"],
+])
+def test_a_bad_option_under_json_is_the_error_object(argv, capsys) -> None:
+    """A bad option value printed argparse's usage on stderr and nothing on stdout, where
+    docs/json.md promises {"error", "file"} for every failure under --json."""
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert set(result) == {"error", "file"} and result["file"] is None
+    assert result["error"] in captured.err          # the same line as on stderr
+    with pytest.raises(SystemExit):
+        main([a for a in argv if a != "--json"])
+    assert capsys.readouterr().out == ""             # human output is as before
