@@ -33,7 +33,7 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
@@ -113,6 +113,9 @@ class TimingModel:
     quantum_s: float = 0.0
     description: str = ""
     _turn_map: Mapping[str, Turn] = field(init=False, repr=False, compare=False, hash=False)
+    #: the TOML file it was read from, as the user gave it (None for a preset or a model
+    #: built in code): errors about the model name the file a user can edit
+    source: str | None = field(default=None, repr=False, compare=False, hash=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "turns", tuple((str(k), t) for k, t in self.turns))
@@ -129,6 +132,10 @@ class TimingModel:
         try:
             return self._turn_map[kind]
         except KeyError:
+            if self.source is not None:
+                raise TimingModelError("missing: the profile's commands use this turn kind "
+                                       "(docs/timing.md)", key=f"turns.{kind}",
+                                       path=self.source) from None
             raise TimingModelError(f"timing model {self.name!r} has no {kind} turn") from None
 
     def has_turn(self, kind: str) -> bool:
@@ -435,9 +442,11 @@ def load_timing(preset_or_path: str | os.PathLike[str]) -> TimingModel:
     """A preset by name (``stuart``, ``kerikun-halfsize``, ``classic``) or a TOML file."""
     text = str(preset_or_path)
     preset = PRESET_DIR / f"{text}.toml"
-    path = preset if (os.sep not in text and preset.is_file()) else Path(text)
+    is_preset = os.sep not in text and preset.is_file()
+    path = preset if is_preset else Path(text)
     try:
-        return _load_cached(str(path.resolve()), path.stat().st_mtime)
+        model = _load_cached(str(path.resolve()), path.stat().st_mtime)
+        return model if is_preset else replace(model, source=text)
     except (FileNotFoundError, IsADirectoryError, PermissionError) as error:
         raise TimingModelError(
             f"neither a timing preset ({', '.join(preset_names())}) nor a readable file: "

@@ -249,3 +249,21 @@ def test_a_bad_option_under_json_is_the_error_object(argv, capsys) -> None:
     with pytest.raises(SystemExit):
         main([a for a in argv if a != "--json"])
     assert capsys.readouterr().out == ""             # human output is as before
+
+
+def test_a_timing_file_without_a_turn_the_profile_needs_is_named(tmp_path, capsys) -> None:
+    """A TOML file (its name key copied from the classic preset) with no [turns] tables under
+    --profile smooth said "timing model 'classic' has no FS90 turn": a preset the user did not
+    give, and no file. The error now names the file and the key, file set in the JSON."""
+    text = CLASSIC_TOML.read_text()
+    path = tmp_path / "mine.toml"
+    path.write_text(text[:text.index("[turns.")])
+    for command in (["plan", HEADLINE, "--planner", "fastest"], ["compare", HEADLINE]):
+        code, result = run_json([*command, "--timing", str(path), "--profile", "smooth", "--json"],
+                                capsys)
+        assert code == 2 and result["file"] == str(path)
+        assert result["error"].startswith(f"{path}: turns.FS90: missing")
+        assert "'classic'" not in result["error"]
+    code, result = run_json(["plan", HEADLINE, "--planner", "fastest", "--timing", str(path),
+                             "--json"], capsys)
+    assert code == 0 and result["time_s"] is not None      # pivot needs no turn table
