@@ -267,3 +267,13 @@ def test_a_timing_file_without_a_turn_the_profile_needs_is_named(tmp_path, capsy
     code, result = run_json(["plan", HEADLINE, "--planner", "fastest", "--timing", str(path),
                              "--json"], capsys)
     assert code == 0 and result["time_s"] is not None      # pivot needs no turn table
+
+
+def test_a_tab_in_a_text_maze_is_named_where_it_is(tmp_path, capsys) -> None:
+    """An editor's tab gave "ragged line: 62 characters where line 1 has 65" at the line's
+    end: the tab, the cause, was never named."""
+    path = tmp_path / "tab.txt"
+    path.write_text("o---o---o\n|\t|\no---o---o\n")
+    assert main(["maze", "check", str(path)]) == 2
+    assert capsys.readouterr().err.splitlines()[0] == (
+        f"micromouse: {path}:2:2: a tab: an ASCII maze is drawn with spaces (4 columns a cell)")

@@ -44,6 +44,9 @@ def _split_lines(text: str) -> list[str]:
 
 def _trimmed(line: str, number: int, length: int) -> str:
     """``line`` cut to ``length`` characters (only spaces may follow); raises when ragged."""
+    if "\t" in line:  # an editor's tab makes the line look whole but count short or long
+        raise _fail("a tab: an ASCII maze is drawn with spaces (4 columns a cell)", number,
+                    line.index("\t") + 1)
     if len(line) > length:
         extra = line[length:]
         if extra.strip(" "):
