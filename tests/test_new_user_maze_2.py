@@ -277,3 +277,13 @@ def test_a_tab_in_a_text_maze_is_named_where_it_is(tmp_path, capsys) -> None:
     assert main(["maze", "check", str(path)]) == 2
     assert capsys.readouterr().err.splitlines()[0] == (
         f"micromouse: {path}:2:2: a tab: an ASCII maze is drawn with spaces (4 columns a cell)")
+
+
+def test_a_program_file_given_as_a_maze_says_what_it_is(tmp_path, capsys) -> None:
+    """``maze check run.prog`` said "stray character '#'": the file is plan -o's own output."""
+    prog = tmp_path / "run.prog"
+    assert main(["plan", HEADLINE, "-o", str(prog)]) == 0
+    capsys.readouterr()
+    assert main(["maze", "check", str(prog)]) == 2
+    assert capsys.readouterr().err.splitlines()[0] == (
+        f"micromouse: {prog}:1:1: a micromouse program file (what plan -o writes), not a maze file")

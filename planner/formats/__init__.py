@@ -100,6 +100,9 @@ def sniff_format(data: bytes) -> str:
         return "text"
     if first.isascii() and first.isdigit():
         return "num"
+    if stripped.startswith("# micromouse program"):  # plan -o's output given back as a maze
+        raise MazeFormatError("a micromouse program file (what plan -o writes), not a maze file",
+                              line=1, column=1)
     offset = len(text) - len(stripped)
     line = text.count("\n", 0, offset) + 1
     column = offset - (text.rfind("\n", 0, offset) + 1) + 1
