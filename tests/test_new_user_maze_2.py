@@ -287,3 +287,17 @@ def test_a_program_file_given_as_a_maze_says_what_it_is(tmp_path, capsys) -> Non
     assert main(["maze", "check", str(prog)]) == 2
     assert capsys.readouterr().err.splitlines()[0] == (
         f"micromouse: {prog}:1:1: a micromouse program file (what plan -o writes), not a maze file")
+
+
+def test_plan_says_unknown_walls_are_taken_as_walls(tmp_path, capsys) -> None:
+    """``maze check`` says unknown walls are "taken as walls for routes"; plan planned through
+    such a maze and said nothing."""
+    text = Path(HEADLINE).read_text().splitlines()
+    text[1] = text[1][:4] + "." + text[1][5:]   # the wall between (0,9) and (1,9): unknown
+    path = tmp_path / "unknown.txt"
+    path.write_text("\n".join(text) + "\n")
+    assert main(["plan", str(path)]) == 0
+    assert (f"micromouse: note: {path}: unknown walls are taken as walls for the route"
+            in capsys.readouterr().err)
+    assert main(["plan", HEADLINE]) == 0
+    assert "unknown" not in capsys.readouterr().err

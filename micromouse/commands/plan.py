@@ -55,6 +55,11 @@ def run(args: argparse.Namespace) -> int:
     as_c = args.output is not None and (args.format == "c" or (
         args.format is None and args.output.lower().endswith(".h")))
     maze = load_maze(args.maze)
+    if maze.has_unknown_walls():  # the route is planned as if they were walls: say so
+        import sys
+
+        print(f"micromouse: note: {args.maze}: unknown walls are taken as walls for the route",
+              file=sys.stderr)
     if args.output:
         from micromouse.output import output_path
 
