@@ -169,6 +169,8 @@ def test_export_table_crc32_tells_two_tables_apart(tmp_path, capsys) -> None:
         assert result["crc32"] == f"0x{int.from_bytes(data[-4:], 'little'):08x}"
         seen.append(result["crc32"])
     assert seen[0] != seen[1]
+    help_text = " ".join(_help(["export"], capsys).split())
+    assert "crc32 (of the file; of a table, the CRC it ends in)" in help_text
 
 
 def test_export_option_error_says_a_table_not_an_table(capsys) -> None:

@@ -10,8 +10,8 @@ header with the int8 network and an integer-only inference routine, plus the --m
 table when a maze is given (.h). program: the policy's rollout on the --maze maze as a program
 file for micromouse flash / stream.
 
---json prints what was written: format, output, file_bytes, crc32 (of the file), policy, maze,
-size, actions, timing, profile, and per format the graph's opset and iterations, the table's
+--json prints what was written: format, output, file_bytes, crc32 (of the file; of a table, the
+CRC it ends in), policy, maze, size, actions, timing, profile, and per format the graph's opset and iterations, the table's
 table_bytes and maze_digest, the header's int8 agreement, or the program and its predicted
 time_s.
 """
