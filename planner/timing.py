@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
@@ -112,6 +113,9 @@ class TimingModel:
     quantum_s: float = 0.0
     description: str = ""
     _turn_map: Mapping[str, Turn] = field(init=False, repr=False, compare=False, hash=False)
+    #: the TOML file it was read from, as the user gave it (None for a preset or a model
+    #: built in code): errors about the model name the file a user can edit
+    source: str | None = field(default=None, repr=False, compare=False, hash=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "turns", tuple((str(k), t) for k, t in self.turns))
@@ -128,6 +132,10 @@ class TimingModel:
         try:
             return self._turn_map[kind]
         except KeyError:
+            if self.source is not None:
+                raise TimingModelError("missing: the profile's commands use this turn kind "
+                                       "(docs/timing.md)", key=f"turns.{kind}",
+                                       path=self.source) from None
             raise TimingModelError(f"timing model {self.name!r} has no {kind} turn") from None
 
     def has_turn(self, kind: str) -> bool:
@@ -285,11 +293,12 @@ def _table(data: Mapping[str, Any], key: str, label: str, keys: Mapping[str, boo
     table = data.get(key, {})
     if not isinstance(table, Mapping):
         raise TimingModelError("must be a table", key=full)
+    inside = f"{full}." if full else ""  # top-level keys are named bare (cell_m, not .cell_m)
     for extra in sorted(set(table) - set(keys)):
-        raise TimingModelError(f"unknown key (known here: {', '.join(keys)})", key=f"{full}.{extra}")
+        raise TimingModelError(f"unknown key (known here: {', '.join(keys)})", key=f"{inside}{extra}")
     for name, required in keys.items():
         if required and name not in table:
-            raise TimingModelError("missing (required)", key=f"{full}.{name}")
+            raise TimingModelError("missing (required)", key=f"{inside}{name}")
     return table
 
 
@@ -390,7 +399,12 @@ def loads_timing(text: str, *, name: str | None = None, path: str | None = None)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
-        raise TimingModelError(f"bad TOML: {error}", path=path) from None
+        # tomllib puts the place at the end, "(at line 17, column 9)"; say it as file:line:col
+        where = re.search(r"\s*\(at line (\d+), column (\d+)\)$", str(error))
+        if where is None or path is None:
+            raise TimingModelError(f"bad TOML: {error}", path=path) from None
+        raise TimingModelError(f"bad TOML: {str(error)[:where.start()]}", path=path,
+                               line=int(where.group(1)), column=int(where.group(2))) from None
     try:
         return from_dict(data, name=name)
     except TimingModelError as error:
@@ -428,9 +442,11 @@ def load_timing(preset_or_path: str | os.PathLike[str]) -> TimingModel:
     """A preset by name (``stuart``, ``kerikun-halfsize``, ``classic``) or a TOML file."""
     text = str(preset_or_path)
     preset = PRESET_DIR / f"{text}.toml"
-    path = preset if (os.sep not in text and preset.is_file()) else Path(text)
+    is_preset = os.sep not in text and preset.is_file()
+    path = preset if is_preset else Path(text)
     try:
-        return _load_cached(str(path.resolve()), path.stat().st_mtime)
+        model = _load_cached(str(path.resolve()), path.stat().st_mtime)
+        return model if is_preset else replace(model, source=text)
     except (FileNotFoundError, IsADirectoryError, PermissionError) as error:
         raise TimingModelError(
             f"neither a timing preset ({', '.join(preset_names())}) nor a readable file: "

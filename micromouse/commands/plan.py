@@ -24,8 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(least predicted time) or rl (a trained policy) (default: bfs)")
     add_timing_argument(parser, purpose="fills time_s (default: none for bfs and dijkstra, "
                                         "which are then untimed; stuart for fastest, as in "
-                                        "every command on a known maze: docs/timing.md; for rl "
-                                        "the policy's own, classic for general)")
+                                        "every command on a known maze; rl: the policy's own "
+                                        "model, classic for general: docs/timing.md)")
     add_profile_argument(parser, purpose="with bfs or dijkstra and --timing, their route is "
                                          "run as fast as it allows (default: pivot)")
     add_number_argument(parser, "--turn-cost", kind=number(0, 1000), default=None, metavar="CELLS",
@@ -55,6 +55,11 @@ def run(args: argparse.Namespace) -> int:
     as_c = args.output is not None and (args.format == "c" or (
         args.format is None and args.output.lower().endswith(".h")))
     maze = load_maze(args.maze)
+    if maze.has_unknown_walls():  # the route is planned as if they were walls: say so
+        import sys
+
+        print(f"micromouse: note: {args.maze}: unknown walls are taken as walls for the route",
+              file=sys.stderr)
     if args.output:
         from micromouse.output import output_path
 

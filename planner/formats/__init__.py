@@ -100,6 +100,9 @@ def sniff_format(data: bytes) -> str:
         return "text"
     if first.isascii() and first.isdigit():
         return "num"
+    if stripped.startswith("# micromouse program"):  # plan -o's output given back as a maze
+        raise MazeFormatError("a micromouse program file (what plan -o writes), not a maze file",
+                              line=1, column=1)
     offset = len(text) - len(stripped)
     line = text.count("\n", 0, offset) + 1
     column = offset - (text.rfind("\n", 0, offset) + 1) + 1
@@ -193,9 +196,12 @@ def save_maze(maze: Maze, path: str | os.PathLike[str], fmt: str | None = None) 
         fmt = SUFFIX_FORMATS.get(suffix)
         if fmt is None:
             raise MazeWriteError(f"{name}: cannot tell the maze format from the suffix "
-                                 f"{suffix!r}: use one of {', '.join(SUFFIX_FORMATS)} or name "
-                                 "the format")
-    data = dump_maze(maze, fmt)
+                                 f"{suffix or '(none)'}: use one of {', '.join(SUFFIX_FORMATS)} "
+                                 "or name the format", path=name)
+    try:
+        data = dump_maze(maze, fmt)
+    except MazeWriteError as error:  # what the format cannot hold: say which file was asked for
+        raise MazeWriteError(f"{name}: {error}", path=name) from None
     target = Path(name)
     partial = target.with_name(f".{target.name}.partial")
     try:

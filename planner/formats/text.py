@@ -44,6 +44,9 @@ def _split_lines(text: str) -> list[str]:
 
 def _trimmed(line: str, number: int, length: int) -> str:
     """``line`` cut to ``length`` characters (only spaces may follow); raises when ragged."""
+    if "\t" in line:  # an editor's tab makes the line look whole but count short or long
+        raise _fail("a tab: an ASCII maze is drawn with spaces (4 columns a cell)", number,
+                    line.index("\t") + 1)
     if len(line) > length:
         extra = line[length:]
         if extra.strip(" "):
@@ -118,7 +121,7 @@ def parse_text(text: str) -> Maze:
                     continue
                 offset = next((k for k, c in enumerate(interior)
                                if c != " " and not (k == 1 and c in "SG")), 0)
-                raise _fail(f"stray character {interior[offset]!r} in cell ({i}, {y}): expected "
+                raise _fail(f"stray character {interior[offset]!r} in cell {cell_text((i, y))}: expected "
                             "' ', 'S' (start) or 'G' (goal) in the middle", number,
                             4 * i + 2 + offset)
     if len(starts) > 1:
