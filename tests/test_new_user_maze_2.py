@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from micromouse.cli import main
+from requirements import need_module
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = str(ROOT / "mazes" / "headline.txt")
@@ -156,7 +157,7 @@ def _sixteen(tmp_path: Path, seed: int) -> str:
 def test_export_table_crc32_tells_two_tables_apart(tmp_path, capsys) -> None:
     """The CRC of a file that ends in its own CRC is one constant: every table reported
     crc32 0x2144df1c. It is now the CRC the file stores (of every byte before it)."""
-    pytest.importorskip("torch")
+    need_module("torch")
     seen = []
     for seed in (1, 2):
         out = tmp_path / f"t{seed}.mmlt"
@@ -206,7 +207,7 @@ def test_show_names_the_model_a_route_is_timed_under(capsys) -> None:
 def test_plan_rl_is_timed_by_the_policy_model_as_help_and_docs_say(tmp_path, capsys) -> None:
     """plan's help and docs/timing.md said rl is untimed without --timing; it is timed under
     the policy's own model (classic for general)."""
-    pytest.importorskip("torch")
+    need_module("torch")
     maze = _sixteen(tmp_path, 3)
     capsys.readouterr()
     code, result = run_json(["plan", maze, "--planner", "rl", "--json"], capsys)

@@ -160,15 +160,6 @@ def test_explore_over_the_link_names_a_telemetry_folder_it_cannot_make(six, tmp_
 
 # ------------------------------------------------------------------------------ plan --planner rl
 
-def test_plan_help_says_what_rl_is_timed_with(sixteen) -> None:
-    result = cli("plan", sixteen, "--planner", "rl", "--json")
-    assert result.code == 0 and json.loads(result.out)["time_s"] is not None  # timed by default
-    text = " ".join(build_parser()._subparsers._group_actions[0].choices["plan"].format_help().split())
-    assert "rl, which are then untimed" not in text and "for rl the policy's own" in text
-    timing_doc = " ".join((ROOT / "docs" / "timing.md").read_text(encoding="utf-8").split())
-    assert "`plan --planner rl` uses the policy's own model" in timing_doc
-
-
 # ------------------------------------------------------------------------------ output folders
 
 def test_a_file_where_the_out_folder_belongs_is_named_once(six, tmp_path) -> None:
