@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_run import run_json
 from micromouse.cli import build_parser, main
 from planner.formats import save_maze
 from planner.maze import Heading, Maze, WallState
@@ -20,10 +21,6 @@ ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = str(ROOT / "mazes" / "headline.txt")
 PRESET = ROOT / "planner" / "timing_presets" / "classic.toml"
 
-
-def run_json(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, dict]:
-    code = main(argv)
-    return code, json.loads(capsys.readouterr().out)
 
 
 def test_demo_times_the_bfs_route_with_the_chosen_profile(tmp_path, capsys) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_run import run_json
 from micromouse.cli import main
 from requirements import need_module
 
@@ -17,10 +18,6 @@ ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = str(ROOT / "mazes" / "headline.txt")
 CLASSIC_TOML = ROOT / "planner" / "timing_presets" / "classic.toml"
 
-
-def run_json(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, dict]:
-    code = main(argv)
-    return code, json.loads(capsys.readouterr().out)
 
 
 # ----------------------------------------------------------------- timing files

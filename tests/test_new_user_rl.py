@@ -6,8 +6,6 @@ documented, and numbers for a person are rounded. Tiny: 6x6 mazes, a few hundred
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import logging
 import re
@@ -23,6 +21,7 @@ from requirements import need_module
 torch = need_module("torch")
 torch.set_num_threads(1)
 
+from cli_run import cli, one_line  # noqa: E402
 from export_policies import saved, seeded_policy  # noqa: E402
 from micromouse.cli import main  # noqa: E402
 from planner.formats import save_maze  # noqa: E402
@@ -34,19 +33,6 @@ ROOT = Path(__file__).resolve().parents[1]
 TINY = ["--num-envs", "4", "--num-steps", "16", "--iterations", "8", "--eval-every", "1", "--no-tensorboard"]
 
 
-class Result:
-    def __init__(self, code: int, out: str, err: str) -> None:
-        self.code, self.out, self.err = code, out, err
-
-    def json(self):
-        return json.loads(self.out)
-
-
-def cli(*argv: str) -> Result:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main([str(a) for a in argv])
-    return Result(code, out.getvalue(), err.getvalue())
 
 
 def walled_in(maze):
@@ -70,11 +56,6 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return paths
 
 
-def one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("micromouse: "), err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 # --------------------------------------------------------------------------- train: bad input

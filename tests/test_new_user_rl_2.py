@@ -4,7 +4,6 @@ mazes, a few dozen steps, one torch thread."""
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 from pathlib import Path
@@ -16,7 +15,8 @@ from requirements import need_module
 torch = need_module("torch")
 torch.set_num_threads(1)
 
-from micromouse.cli import build_parser, main  # noqa: E402
+from cli_run import cli, one_line  # noqa: E402
+from micromouse.cli import build_parser  # noqa: E402
 from planner.formats import save_maze  # noqa: E402
 from planner.generate import generate  # noqa: E402
 
@@ -26,25 +26,8 @@ TINY = ["--total-steps", "32", "--num-envs", "2", "--num-steps", "16", "--eval-e
         "--no-tensorboard"]
 
 
-class Result:
-    def __init__(self, code: int, out: str, err: str) -> None:
-        self.code, self.out, self.err = code, out, err
 
 
-def cli(*argv: object) -> Result:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as stop:  # argparse refusing an option
-            code = int(stop.code or 0)
-    return Result(code, out.getvalue(), err.getvalue())
-
-
-def one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("micromouse: "), err
-    return lines[0]
 
 
 @pytest.fixture(scope="module")

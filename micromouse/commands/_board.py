@@ -233,7 +233,6 @@ def fail_line(args: argparse.Namespace, result: dict[str, Any], error: BaseExcep
     print(f"micromouse: {error}", file=sys.stderr)
 
 
-
 def interrupted(args: argparse.Namespace, session: Any, loaded: Loaded | None, error: KeyboardInterrupt,
                 *, hint: str = "", json_lines: bool = False, **extra: Any) -> int:
     """Ctrl-C: one line saying what had run and whether the mouse's stop was confirmed (from

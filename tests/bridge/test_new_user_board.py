@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_run import error_line as one_line
 from micromouse.cli import main
 
 from .conftest import MAZE
@@ -23,14 +24,6 @@ def documented_json_names():
 
     text = (Path(__file__).resolve().parents[2] / "docs" / "json.md").read_text(encoding="utf-8")
     return set(re.findall(r"^\| `([a-z0-9_]+)` \|", text, flags=re.MULTILINE))
-
-
-def one_line(capsys, argv, code=2):
-    """Run ``argv``; assert the exit code and one stderr line; return that line."""
-    assert main(argv) == code
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    return err[0]
 
 
 # ---- 1. emulate --link, --tcp, --seconds 0 ---------------------------------------------------

@@ -8,20 +8,13 @@ import json
 
 import pytest
 
+from cli_run import error_line as one_line
 from micromouse.cli import main
 
 from .conftest import MAZE
 
 EMU = f"emu://?maze={MAZE}&truth=fast&speed=0"
 OPEN16 = MAZE.parent / "open16.txt"
-
-
-def one_line(capsys, argv, code=2):
-    """Run ``argv``; assert the exit code and one stderr line; return that line."""
-    assert main(argv) == code
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1, err
-    return err[0]
 
 
 def json_error(capsys, argv):
