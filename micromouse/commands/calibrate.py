@@ -185,19 +185,20 @@ def run(args: argparse.Namespace) -> int:
         if not args.port:
             raise CalibrationError("--collect needs --port (a serial device or emu://?maze=FILE)")
         if files:   # a robot mismatch found after the drive would waste it
-            given = read_runs(files, robot=args.robot)[0].robot
-            if given != _collect_robot(args):
-                raise CalibrationError(f"runs of robot {given!r}, but --collect logs robot "
+            robot = read_runs(files, robot=args.robot)[0].robot
+            if robot != _collect_robot(args):
+                raise CalibrationError(f"runs of robot {robot!r}, but --collect logs robot "
                                        f"{_collect_robot(args)!r}: calibrate one robot at a time "
                                        "(--robot NAME names the mouse)", path=files[0])
         collected = _collect(args, model)
         files.append(collected)
     else:
-        given = [flag for flag, value in (("--port", args.port), ("--area", args.area), ("--repeats", args.repeats),
-                                          ("--seed", args.seed), ("--telemetry-dir", args.telemetry_dir),
-                                          ("--run-id", args.run_id), ("--baud", args.baud)) if value is not None]
-        if given:
-            raise CalibrationError(f"{given[0]} is for --collect; to fit logged runs, name their CSV files")
+        collect_only = (("--port", args.port), ("--area", args.area), ("--repeats", args.repeats),
+                        ("--seed", args.seed), ("--telemetry-dir", args.telemetry_dir),
+                        ("--run-id", args.run_id), ("--baud", args.baud))
+        only_collect = [flag for flag, value in collect_only if value is not None]
+        if only_collect:
+            raise CalibrationError(f"{only_collect[0]} is for --collect; to fit logged runs, name their CSV files")
     if not files:
         raise CalibrationError("no telemetry given: name CSV files or folders, or --collect with --port")
     runs = read_runs(files, robot=args.robot)
