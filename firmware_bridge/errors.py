@@ -48,29 +48,26 @@ class RunFailedError(BridgeError, RuntimeError):
     """The board refused or lost a run, or an upload, and said why."""
 
 
-class TruthError(BridgeError, ValueError):
+class BadFileError(BridgeError, ValueError):
+    """A file the bridge reads that is missing, unreadable or not what it should be;
+    ``path`` names it (``--json``'s ``file``)."""
+
+    def __init__(self, message: str, *, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path or None
+
+
+class TruthError(BadFileError):
     """An emulator truth file that cannot be read (``path``: the file, for ``--json``'s ``file``)."""
 
-    def __init__(self, message: str, *, path: str = "") -> None:
-        super().__init__(message)
-        self.path = path or None
 
-
-class BadResumeFile(BridgeError, ValueError):
+class BadResumeFile(BadFileError):
     """A stream resume file that is missing, unreadable, or for another program."""
 
-    def __init__(self, message: str, *, path: str = "") -> None:
-        super().__init__(message)
-        self.path = path or None
 
-
-class BadFlashFile(BridgeError, ValueError):
+class BadFlashFile(BadFileError):
     """An ``emu://`` flash file (``flash=FILE``) that cannot be read or written, or is not a
     flash image (``firmware_bridge/flash_file.py``)."""
-
-    def __init__(self, message: str, *, path: str = "") -> None:
-        super().__init__(message)
-        self.path = path or None
 
 
 class Interrupted(KeyboardInterrupt):
