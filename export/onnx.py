@@ -47,6 +47,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 
 from export.errors import ExportFileError, ExportMismatchError
+from planner.files import write_atomically
 
 ONNX_FORMAT = "micromouse-policy-onnx"
 ONNX_VERSION = 1
@@ -240,10 +241,7 @@ def export_onnx(policy: Any, meta: Any, path: str | os.PathLike[str], *, logits:
         entry.key, entry.value = key, value
     model.producer_name = "micromouse"
     buffer.write(model.SerializeToString())
-    target = Path(path)
-    temporary = target.with_name(target.name + ".tmp")
-    temporary.write_bytes(buffer.getvalue())
-    os.replace(temporary, target)
+    write_atomically(path, buffer.getvalue())
     return info
 
 

@@ -52,6 +52,7 @@ from typing import Any, Iterable
 from export.errors import (MazeMismatchError, ProgramEncodingError, ProgramFileError,
                            ProgramFileMissing)
 from planner.commands import Command, Op, ProgramSyntaxError, format_program, parse_program
+from planner.files import write_atomically
 from planner.maze import Heading, Maze
 from protocol.errors import OpcodeError
 from protocol.opcodes import EXTENDED_MAX, SPEED_MAX, Motion, decode_motions, encode_motions
@@ -260,12 +261,7 @@ def dumps_program_file(file: ProgramFile) -> str:
 
 def save_program_file(path: str | os.PathLike[str], file: ProgramFile) -> None:
     """Write atomically: the old file stays whole until the new one is complete."""
-    target = Path(path)
-    if target.parent and not target.parent.exists():
-        target.parent.mkdir(parents=True, exist_ok=True)
-    temporary = target.with_name(target.name + ".tmp")
-    temporary.write_text(dumps_program_file(file), encoding="utf-8")
-    os.replace(temporary, target)
+    write_atomically(path, dumps_program_file(file).encode("utf-8"))
 
 
 _HEADER_LINE = re.compile(r"([a-z_][a-z0-9_]*)\s*=\s*(.*?)\s*$")

@@ -39,6 +39,7 @@ import numpy as np
 
 from export.errors import ExportFileError, ExportMismatchError, MazeMismatchError
 from export.onnx import check_fit
+from planner.files import write_atomically
 from planner.maze import Maze
 
 MAGIC = b"MMLT"
@@ -168,10 +169,7 @@ def table_from_policy(policy: Any, meta: Any, maze: Maze) -> LookupTable:
 def save_table(table: LookupTable, path: str | os.PathLike[str]) -> bytes:
     """Write atomically; returns the bytes written."""
     data = table.to_bytes()
-    target = Path(path)
-    temporary = target.with_name(target.name + ".tmp")
-    temporary.write_bytes(data)
-    os.replace(temporary, target)
+    write_atomically(path, data)
     return data
 
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from firmware_bridge.errors import BadFlashFile
+from planner.files import write_atomically
 from protocol.frames import crc32
 from protocol.opcodes import first_invalid_command
 
@@ -99,14 +100,7 @@ def load_flash(path: str | os.PathLike[str], *, capacity: int | None = None) -> 
 def save_flash(path: str | os.PathLike[str], image: FlashImage) -> None:
     """Write ``image`` to ``path`` atomically (``path.tmp``, then renamed over ``path``);
     the folder is created when missing."""
-    target = Path(path)
-    temporary = target.with_name(target.name + ".tmp")
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with open(temporary, "wb") as handle:
-            handle.write(image.to_bytes())
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, target)
+        write_atomically(path, image.to_bytes(), durable=True)
     except OSError as error:
         raise BadFlashFile(f"{path}: cannot write the flash file: {error.strerror or error}", path=str(path)) from None

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from export.program import Program
+from planner.files import write_atomically
 from firmware_bridge.errors import (BadResumeFile, BridgeError, Crashed, Interrupted, NoAnswer,
                                     PortLost, ProgramTooLarge, RunFailedError)
 from firmware_bridge.links.base import Link
@@ -88,11 +89,7 @@ class ResumeState:
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Written whole to a temporary file, then renamed: a crash leaves the old or the new."""
-        target = Path(path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        temporary = target.with_name(target.name + ".tmp")
-        temporary.write_text(json.dumps(asdict(self)) + "\n", encoding="utf-8")
-        os.replace(temporary, target)
+        write_atomically(path, (json.dumps(asdict(self)) + "\n").encode("utf-8"))
 
 
 @dataclass

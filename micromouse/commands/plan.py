@@ -102,12 +102,11 @@ def run(args: argparse.Namespace) -> int:
 
 def write_route_header(path: str, outcome: Any, maze: Any, maze_path: str) -> None:
     """``plan -o route.h``: the program file's program, as a C99 header (export.route_c)."""
-    from pathlib import Path
-
     from export.program import program_file_from_plan
     from export.route_c import route_header
+    from planner.files import write_atomically
 
     file = program_file_from_plan(outcome, maze, maze_path)
     about = {key: value for key, value in file.header().items()
              if key in ("maze", "maze_digest", "planner", "timing", "profile", "predicted_s")}
-    Path(path).write_text(route_header(file.program, about=about), encoding="ascii")
+    write_atomically(path, route_header(file.program, about=about).encode("ascii"))

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from planner.errors import MazeFileError, MazeFormatError
+from planner.files import write_atomically
 from planner.formats.common import FORMATS, MazeWriteError
 from planner.formats.maz import SIZES as MAZ_SIZES
 from planner.formats.maz import dump_maz, parse_maz
@@ -202,14 +203,7 @@ def save_maze(maze: Maze, path: str | os.PathLike[str], fmt: str | None = None) 
         data = dump_maze(maze, fmt)
     except MazeWriteError as error:  # what the format cannot hold: say which file was asked for
         raise MazeWriteError(f"{name}: {error}", path=name) from None
-    target = Path(name)
-    partial = target.with_name(f".{target.name}.partial")
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with open(partial, "wb") as file:
-            file.write(data)
-        # All or nothing: an interrupted write never leaves a truncated maze behind.
-        os.replace(partial, target)
+        write_atomically(name, data)  # an interrupted write never leaves a truncated maze
     except OSError as error:
-        partial.unlink(missing_ok=True)
         raise MazeFileError(f"{name}: cannot write: {error.strerror or error}", path=name) from None
