@@ -188,7 +188,6 @@ class MmsClient:
     config: ExploreConfig
     log: Callable[[str], None] = lambda text: None
     drawn_text: dict[Cell, str] = field(default_factory=dict)
-    total_half_steps: int = 0
     crashes: int = 0
     resets: int = 0
     position: Pose = Pose((0, 0), Heading.NORTH)
@@ -234,7 +233,6 @@ class MmsClient:
             raise MmsError(f"{command!r} answered {reply!r}, not ack or crash")
         if reply == "crash":
             self.crashes += 1
-        self.total_half_steps += half_steps(command) if reply == "ack" else 0
         return reply == "ack"
 
     # ------------------------------------------------------------ sensing and drawing
