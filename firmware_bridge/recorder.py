@@ -17,7 +17,8 @@ from typing import Any
 from export.program import Program
 from planner.commands import Command
 from planner.fastest import command_steps, lattice_open, start_pose
-from planner.maze import Maze, cell_text
+from planner.maze import Maze
+from planner.words import cell_text
 from planner.telemetry import TelemetryRow, TelemetryWriter, telemetry_path
 from planner.timing import MotionContext, TimingModel, try_duration
 from protocol.config import POSE_UNKNOWN, TELEMETRY_CRASHED, walls_letters

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any, Sequence, Union
 from micromouse.render_route import COLOURS, RouteLine, cell_centres, colour, walk
 from planner.maze import Heading, Maze, WallState
 from planner.route import Route
+from planner.words import plural
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -169,7 +170,7 @@ def draw_explore(result: "ExploreResult", title: str | None = None) -> "Figure":
     search path shaded by the cells run along it (colour bar: its first step in the
     ``search`` colour to its last in the ``explore`` colour, the step that first reached the
     goal marked), the return to the start and the fast run on the known map."""
-    plt = _pyplot()
+    _pyplot()   # the Agg backend, before matplotlib's other modules load
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LinearSegmentedColormap, Normalize
     from matplotlib.lines import Line2D
@@ -264,7 +265,7 @@ def draw_curve(history: Sequence[dict[str, Any]]) -> "Figure":
         axes[-1].set_xlim(steps[0] * 0.5 - 1, steps[0] * 1.5 + 1)
     axes[-1].set_xlabel("steps")
     count = len(history)
-    axes[0].set_title(f"learning curve: {count} evaluation{'' if count == 1 else 's'}"
+    axes[0].set_title(f"learning curve: {plural(count, 'evaluation')}"
                       + (f", steps {steps[0]} to {steps[-1]}" if count > 1 else f" at step {steps[0]}"),
                       fontsize=10)
     figure.tight_layout()

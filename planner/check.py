@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.formats import ParsedMaze, read_maze_file
-from planner.maze import Cell, Heading, Maze, WallState, cell_text, cells_text
+from planner.maze import Cell, Heading, Maze, WallState
+from planner.words import cell_text, cells_text, plural
 from planner.problems import (NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL, START_NOT_ENCLOSED,
                               UNKNOWN_BOUNDARY, UNKNOWN_WALLS, Problem)
 from planner.search import reachable_cells
@@ -78,10 +79,6 @@ def posts_without_wall(maze: Maze) -> tuple[Post, ...]:
     return tuple(sorted(posts))
 
 
-def _plural(n: int, word: str) -> str:
-    return f"{n} {word}{'' if n == 1 else 's'}"
-
-
 def default_rules(maze: Maze) -> str:
     """``half-size`` for a maze larger than the classic 16x16, else ``classic``."""
     return "half-size" if max(maze.width, maze.height) > 16 else "classic"
@@ -100,7 +97,7 @@ def check_maze(parsed: ParsedMaze, *, rules: str | None = None) -> tuple[Problem
         cells = boundary_cells(maze, state)
         if cells:
             count = _count_boundary(maze, state)
-            problems.append(Problem(code, f"{_plural(count, 'outer wall')} "
+            problems.append(Problem(code, f"{plural(count, 'outer wall')} "
                                           f"{'is' if count == 1 else 'are'} "
                                           f"{word}, at {cells_text(cells, limit=4)}", cells))
     if maze.has_unknown_walls():
@@ -108,13 +105,13 @@ def check_maze(parsed: ParsedMaze, *, rules: str | None = None) -> tuple[Problem
         count = int((h == WallState.UNKNOWN).sum() + (v == WallState.UNKNOWN).sum())
         cells = unknown_wall_cells(maze)
         problems.append(Problem(UNKNOWN_WALLS,
-                                f"{_plural(count, 'wall')} unknown, around "
-                                f"{_plural(len(cells), 'cell')} (taken as walls for routes)",
+                                f"{plural(count, 'wall')} unknown, around "
+                                f"{plural(len(cells), 'cell')} (taken as walls for routes)",
                                 cells))
     posts = posts_without_wall(maze) if rules == "classic" else ()
     if posts:
         problems.append(Problem(POST_WITHOUT_WALL,
-                                f"{_plural(len(posts), 'post')} without a wall, at the south-west "
+                                f"{plural(len(posts), 'post')} without a wall, at the south-west "
                                 f"corner of {cells_text(posts, limit=4)}", posts))
     open_sides = [d for d in Heading if maze.is_open(maze.start, d)]
     if len(open_sides) > 1:

@@ -36,7 +36,8 @@ from planner.commands import Command, Op, count_turns, merge_straights, turn_deg
 from planner.errors import InvalidMazeError, NoRouteError, TimingModelError
 from planner.lattice import (DIRS, Pose, command_steps, lattice_open, route_of, start_pose,
                              trace)
-from planner.maze import Cell, Heading, Maze, WallState, cell_text, cells_text
+from planner.maze import Cell, Heading, Maze, WallState
+from planner.words import cell_text, cells_text
 from planner.profiles import Profile, get_profile
 from planner.program import ProgramTiming, time_program
 from planner.route import Route

@@ -28,18 +28,6 @@ MIN_SIZE = 1
 MAX_SIZE = 64
 
 
-def cell_text(cell: Cell) -> str:
-    """``(x,y)``: how every message and every command's human output writes a cell."""
-    return f"({cell[0]},{cell[1]})"
-
-
-def cells_text(cells: Iterable[Cell], limit: int | None = None) -> str:
-    """The cells sorted and space-separated, ``(7,7) (7,8) (8,7) (8,8)``; past ``limit``,
-    ``... and N more``."""
-    ordered = sorted(cells)
-    shown = " ".join(cell_text(c) for c in ordered[:limit])
-    return shown + (f" and {len(ordered) - limit} more" if limit is not None and len(ordered) > limit else "")
-
 
 class Heading(IntEnum):
     """One of the four orthogonal directions, numbered clockwise from north."""

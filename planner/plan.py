@@ -12,7 +12,8 @@ from typing import Any
 
 from planner.commands import Command, count_turns, format_program, turn_degrees
 from planner.errors import NoRouteError, PlanOptionError
-from planner.maze import Maze, cell_text, cells_text
+from planner.maze import Maze
+from planner.words import cell_text, cells_text, plural
 from planner.route import Route
 
 PLANNERS = ("bfs", "dijkstra", "fastest", "rl")
@@ -51,9 +52,7 @@ class PlanOutcome:
     @property
     def summary(self) -> str:
         """One line: planner, moves, turns and, when timed, the predicted time."""
-        moves = f"{self.moves} move{'' if self.moves == 1 else 's'}"
-        turns = f"{self.turns} turn{'' if self.turns == 1 else 's'}"
-        text = f"{self.planner}: {moves}, {turns}"
+        text = f"{self.planner}: {plural(self.moves, 'move')}, {plural(self.turns, 'turn')}"
         return text if self.time_s is None else f"{text}, {self.time_s:.2f} s"
 
     def as_json(self, maze_path: str) -> dict[str, Any]:

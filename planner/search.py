@@ -18,7 +18,8 @@ from typing import Callable
 
 import numpy as np
 from planner.errors import InvalidMazeError, NoRouteError
-from planner.maze import Cell, Heading, Maze, WallState, cell_text, cells_text
+from planner.maze import Cell, Heading, Maze, WallState
+from planner.words import cell_text, cells_text
 from planner.route import Route
 
 StepCost = Callable[[Cell, Heading], float]

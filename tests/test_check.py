@@ -126,7 +126,7 @@ def test_start_heading_never_faces_out_through_an_open_boundary() -> None:
 
 def test_no_route_messages_write_cells_as_every_command_does() -> None:
     from planner.errors import NoRouteError
-    from planner.maze import cells_text
+    from planner.words import cells_text
     from planner.plan import no_route_reason, plan
 
     maze = Maze.empty(4, 4).with_walls([((0, 0), Heading.NORTH, WallState.WALL),

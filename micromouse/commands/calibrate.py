@@ -152,7 +152,7 @@ def report_lines(calibration: Any, *, seed_terms: bool = True) -> list[str]:
         flag = "  <- contradicts the model form" if r.contradicts else ""
         lines.append(f"    {r.kind:34s} n={r.count:<4d} mean {r.mean_pct:+6.2f}%  rms {r.rms_pct:5.2f}%{flag}")
     r2 = "n/a (too few records)" if calibration.r_squared is None else f"{calibration.r_squared:.5f}"
-    from micromouse.words import plural
+    from planner.words import plural
 
     lines.append(f"  R² {r2}, rms residual {calibration.rms_pct:.2f}% over "
                  f"{plural(calibration.observations, 'record')} in {plural(calibration.runs, 'run')}")

@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json, progress
     from planner.compare import compare_maze, summarise
     from planner.errors import PlannerError
-    from micromouse.words import plural
+    from planner.words import plural
     from planner.timing import load_timing
 
     model = load_timing(args.timing)

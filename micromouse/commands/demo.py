@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json
     from micromouse.render import write_png
     from micromouse.render_route import outcome_line
-    from micromouse.words import plural
+    from planner.words import plural
     from planner.check import check_maze
     from micromouse.inputs import about_maze, read_maze
     from micromouse.output import output_path

@@ -29,7 +29,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
-from micromouse.words import plural
+from planner.words import plural
 from micromouse.options import (add_json_argument, add_number_argument, add_profile_argument,
                                 add_timing_argument, integer, plain)
 

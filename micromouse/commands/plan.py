@@ -84,16 +84,16 @@ def run(args: argparse.Namespace) -> int:
             result["output"] = args.output
         print_json(result)
         return 0
-    from micromouse.words import cell, cells, plural
+    from planner.words import cell_text, cells_text, plural
 
     route = outcome.route
     time_text = ("" if outcome.time_s is None
                  else f", predicted {outcome.time_s:.3f} s ({outcome.timing}, {outcome.profile})")
-    print(f"{args.maze}: {maze.width}x{maze.height}, start {cell(maze.start)} facing "
+    print(f"{args.maze}: {maze.width}x{maze.height}, start {cell_text(maze.start)} facing "
           f"{maze.start_heading.name.lower()}, goal{'s' if len(maze.goals) > 1 else ''} "
-          f"{cells(maze.goals)}")
+          f"{cells_text(maze.goals)}")
     print(f"{outcome.planner}: {plural(outcome.moves, 'move')}, {plural(outcome.turns, 'turn')}{time_text}")
-    print("route:   " + " ".join(cell(c) for c in route.cells))
+    print("route:   " + " ".join(cell_text(c) for c in route.cells))
     print("program: " + " ".join(c.text for c in outcome.program))
     if args.output:
         print(f"wrote {args.output}")

@@ -13,7 +13,8 @@ import numpy as np
 from planner.errors import MazeFormatError
 from planner.formats.common import MazeWriteError
 from planner.formats.sides import sides_from_maze, walls_from_sides
-from planner.maze import Maze, cell_text
+from planner.maze import Maze
+from planner.words import cell_text
 from planner.problems import Problem
 
 SIZES = {256: 16, 1024: 32}

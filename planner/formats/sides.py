@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.maze import Cell, Heading, Maze, WallState, cell_text
+from planner.maze import Cell, Heading, Maze, WallState
+from planner.words import cell_text
 from planner.problems import WALL_DISAGREEMENT, Problem
 
 # sides[x, y, heading] is 1 where cell (x, y) says it has a wall on that side.

@@ -15,7 +15,8 @@ import numpy as np
 
 from planner.errors import InvalidMazeError, MazeFormatError
 from planner.formats.common import MazeWriteError
-from planner.maze import MAX_SIZE, Cell, Maze, WallState, cell_text, classic_goals
+from planner.maze import MAX_SIZE, Cell, Maze, WallState, classic_goals
+from planner.words import cell_text
 
 POSTS = "o+"
 WRITE_POST = "o"

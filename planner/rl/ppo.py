@@ -38,6 +38,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from planner.maze import Maze
+from planner.words import plural
 
 
 @dataclass
@@ -162,8 +163,6 @@ class _Checkpoints:
 
     def save(self, score: tuple[float, ...], policy: Any, meta: Any, optimizer: Any,
              global_step: int, update: int) -> None:
-        import torch
-
         from planner.rl.policy import save_policy
 
         self.save_last(policy, meta, optimizer, global_step, update)
@@ -251,7 +250,7 @@ def _left_to_train(args: Args, update: int, steps_per_update: int) -> None:
 
     total_updates = max(1, args.total_steps // steps_per_update)
     if update >= total_updates or (args.max_updates and update >= args.max_updates):
-        limit = (f"--total-steps {args.total_steps} is {total_updates} update{'' if total_updates == 1 else 's'} "
+        limit = (f"--total-steps {args.total_steps} is {plural(total_updates, 'update')} "
                  f"of {steps_per_update} steps" if update >= total_updates else f"--max-updates is {args.max_updates}")
         raise PolicyError(f"--resume {args.resume}: that run already did {update} updates, and {limit}: "
                           "nothing is left to train (give more)", path=args.resume)

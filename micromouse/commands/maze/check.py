@@ -19,7 +19,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
-from micromouse.words import cell, cells, plural
+from planner.words import cell_text, cells_text, plural
 from planner.problems import CODES
 
 if TYPE_CHECKING:
@@ -53,8 +53,8 @@ def describe(report: CheckReport, allowed: frozenset[str] = frozenset()) -> list
     maze = report.parsed.maze
     rules = "" if report.rules in (None, "classic") else f" ({report.rules} rules)"
     lines = [f"{report.path}: {maze.width}x{maze.height} {report.parsed.format}{rules}, "
-             f"start {cell(maze.start)} facing {maze.start_heading.name.lower()}, "
-             f"goal{'s' if len(maze.goals) > 1 else ''} {cells(maze.goals)}"]
+             f"start {cell_text(maze.start)} facing {maze.start_heading.name.lower()}, "
+             f"goal{'s' if len(maze.goals) > 1 else ''} {cells_text(maze.goals)}"]
     if report.ok:
         lines.append("  ok")
     for note in report.parsed.notes:

@@ -37,19 +37,19 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def lost_marks(maze: Maze, fmt: str) -> list[str]:
     """What ``fmt`` cannot store of ``maze`` and a reader will assume instead, one line each."""
-    from micromouse.words import cell, cells
+    from planner.words import cell_text, cells_text
     from planner.maze import classic_goals
 
     if fmt == "text":
         return []
     lost = []
     if maze.start != (0, 0):
-        lost.append(f"the {fmt} format stores no start: start {cell(maze.start)} is read back "
+        lost.append(f"the {fmt} format stores no start: start {cell_text(maze.start)} is read back "
                     "as (0,0)")
     centre = classic_goals(maze.width, maze.height)
     if maze.goals != centre:
-        lost.append(f"the {fmt} format stores no goal: goal {cells(maze.goals)} is read back "
-                    f"as the centre {cells(centre)}")
+        lost.append(f"the {fmt} format stores no goal: goal {cells_text(maze.goals)} is read back "
+                    f"as the centre {cells_text(centre)}")
     return lost
 
 

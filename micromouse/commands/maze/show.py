@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.png}")
         return 0
     print(render_text(maze, outcomes[0].route if outcomes else None))
-    from micromouse.words import plural
+    from planner.words import plural
 
     for outcome in outcomes:  # plan's line: the time says which model and profile it is under
         time_text = ("" if outcome.time_s is None else
