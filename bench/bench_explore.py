@@ -40,8 +40,8 @@ sys.path.insert(0, str(ROOT))
 from planner.errors import NoRouteError, PlannerError  # noqa: E402
 from planner.explore import ExploreConfig, FastestSearch, FloodFill, Phase  # noqa: E402
 from planner.explore.explorer import finish, run_steps  # noqa: E402
-from planner.fastest import plan_fastest  # noqa: E402
-from planner.formats import find_maze_files, load_maze  # noqa: E402
+from planner.route.fastest import plan_fastest  # noqa: E402
+from planner.maze.formats import find_maze_files, load_maze  # noqa: E402
 from planner.timing import load_timing  # noqa: E402
 
 CORPUS = ROOT.parent / "shared" / "mazes"

@@ -41,7 +41,7 @@ sys.path.insert(0, str(ROOT))
 import torch  # noqa: E402
 
 from export.record import contest_mazes, record_states  # noqa: E402
-from planner.generate import generate  # noqa: E402
+from planner.maze.generate import generate  # noqa: E402
 
 
 def seeded(size: int, seed: int = 16) -> tuple[Any, Any]:

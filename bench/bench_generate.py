@@ -16,7 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from planner.generate import MAZE_KINDS, generate  # noqa: E402
+from planner.maze.generate import MAZE_KINDS, generate  # noqa: E402
 
 
 def main() -> int:

@@ -4,7 +4,7 @@
 
 Prints, for 16x16 and 32x32 (and the other sizes found), the median and max over mazes of
 each maze's median parse time and BFS time, and the same BFS through a plain heapq search
-for comparison (why planner.search uses scipy's csgraph). Run by hand, never in CI: the
+for comparison (why planner.route.search uses scipy's csgraph). Run by hand, never in CI: the
 machines are shared and noisy, so only medians and ratios from one run mean anything.
 """
 
@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from planner.errors import MazeFormatError, NoRouteError  # noqa: E402
-from planner.formats import find_maze_files, parse_maze  # noqa: E402
-from planner.search import bfs  # noqa: E402
+from planner.maze.formats import find_maze_files, parse_maze  # noqa: E402
+from planner.route.search import bfs  # noqa: E402
 
 
 def heapq_bfs(maze):

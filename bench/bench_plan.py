@@ -42,8 +42,8 @@ _PLANNER_ROOT = (sys.argv[sys.argv.index("--planner-root") + 1] if "--planner-ro
 sys.path.insert(0, _PLANNER_ROOT)
 
 from planner.errors import NoRouteError, PlannerError  # noqa: E402
-from planner.fastest import plan_fastest  # noqa: E402
-from planner.formats import find_maze_files, load_maze  # noqa: E402
+from planner.route.fastest import plan_fastest  # noqa: E402
+from planner.maze.formats import find_maze_files, load_maze  # noqa: E402
 from planner.timing import load_timing, replace_params  # noqa: E402
 
 CORPUS = ROOT.parent / "shared" / "mazes"
@@ -152,7 +152,7 @@ def parity_rows():
 
 
 def compare_corpus(path: Path) -> list[dict]:
-    from planner.compare import compare_maze, summarise
+    from planner.route.compare import compare_maze, summarise
 
     files = find_maze_files(CORPUS)
     mazes = []

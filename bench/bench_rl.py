@@ -30,7 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from planner.generate import generate  # noqa: E402
+from planner.maze.generate import generate  # noqa: E402
 from planner.rl.sim import BatchSim, MazePool, action_table, action_times  # noqa: E402
 from planner.timing import load_timing  # noqa: E402
 

@@ -38,8 +38,8 @@ CLASSES = {"perfect": "perfect", "braid": "braid", "partial-braid": "partial-bra
 def contest_mazes(count: int) -> list:
     """The first ``count`` 16x16 contest mazes (name order) with a route through their known walls."""
     from planner.errors import NoRouteError
-    from planner.formats import load_maze
-    from planner.search import bfs
+    from planner.maze.formats import load_maze
+    from planner.route.search import bfs
     folder = ROOT.parent / "shared" / "mazes" / "micromouseonline-mazefiles" / "classic"
     out = []
     for path in sorted(folder.glob("*.txt")):

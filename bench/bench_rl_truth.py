@@ -11,7 +11,7 @@ emulator seeds) and the MEASURED route time is reported, mean over the seeds, fo
 * ``bfs (nominal)``: the shortest route, planned with the nominal model (``--nominal``);
 * ``fastest (nominal)``: the fastest-time planner with the nominal model;
 * ``fastest (calibrated)``: the fastest-time planner with the model that
-  :func:`planner.calibrate.calibrate` fits from an emulator collection run on ``mazes/open16.txt``
+  :func:`planner.timing.calibrate.calibrate` fits from an emulator collection run on ``mazes/open16.txt``
   (as ``micromouse loop`` does);
 * ``fastest (truth model)``: the fastest-time planner given the truth model itself (an upper
   reference: no planner has it);
@@ -47,11 +47,11 @@ CLASSIC = ROOT.parent / "shared" / "mazes" / "micromouseonline-mazefiles" / "cla
 
 
 def default_mazes() -> list[str]:
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
     out = [str(ROOT / "mazes" / "headline.txt")]
     if CLASSIC.is_dir():
         from planner.errors import NoRouteError
-        from planner.search import bfs
+        from planner.route.search import bfs
         for p in sorted(CLASSIC.glob("*.txt")):
             maze = load_maze(p)
             if maze.size != (16, 16):
@@ -75,8 +75,8 @@ def truth_as_model(truth):
 
 def calibrated_model(truth, nominal_name: str, work: Path, seed: int):
     from firmware_bridge.collect import collect, emulator_link
-    from planner.calibrate import calibrate, read_runs
-    from planner.formats import load_maze
+    from planner.timing.calibrate import calibrate, read_runs
+    from planner.maze.formats import load_maze
     from planner.timing import load_timing
     area = load_maze(ROOT / "mazes" / "open16.txt")
     nominal = load_timing(nominal_name)
@@ -111,12 +111,12 @@ def main() -> None:
 
     import torch
     from firmware_bridge.emulator import load_truth
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
     from planner.plan import plan
     from planner.rl.evaluate import NetworkAgent, rollout
     from planner.rl.policy import load_policy
     from planner.rl.ppo import Args, train
-    from planner.fastest import time_program
+    from planner.timing.program import time_program
     from planner.timing import dumps_timing, load_timing
 
     torch.set_num_threads(1)

@@ -149,12 +149,12 @@ def compile_program(commands: Iterable[Command], *, profile: Any = None,
                     max_run: int = MAX_RUN) -> Program:
     """A Program from planner Commands: speeds rounded to mm/s, consecutive straights of one
     kind and speed merged up to ``max_run`` counts (longer runs split), every op checked
-    against ``profile`` (a ``planner.profiles.Profile`` or its name) when given."""
+    against ``profile`` (a ``planner.timing.profiles.Profile`` or its name) when given."""
     if not 1 <= max_run <= MAX_RUN:
         raise ProgramEncodingError(f"max_run must be 1..{MAX_RUN}")
     allowed = None
     if profile is not None:
-        from planner.profiles import get_profile
+        from planner.timing.profiles import get_profile
         allowed = get_profile(profile)
     merged: list[Command] = []
     for position, command in enumerate(commands, 1):

@@ -67,8 +67,8 @@ def contest_mazes(folder: object, size: tuple[int, int] = (16, 16)) -> list[tupl
     start to goal, once per layout (the same walls appear under several names), sorted by path."""
     from export.program import maze_digest
     from planner.errors import PlannerError
-    from planner.formats import find_maze_files, load_maze
-    from planner.search import bfs
+    from planner.maze.formats import find_maze_files, load_maze
+    from planner.route.search import bfs
     seen: set[str] = set()
     out = []
     for path in find_maze_files(str(folder)):

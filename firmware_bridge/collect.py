@@ -3,7 +3,7 @@
 A thin layer over :class:`~firmware_bridge.session.Session` and
 :class:`~firmware_bridge.recorder.TelemetryRecorder` for calibration: :func:`stream_logged`
 streams one program as one run (its own run id, so its CSV is one whole route),
-:func:`collect` streams the calibration run plan (``planner.collect``) built for the area the
+:func:`collect` streams the calibration run plan (``planner.timing.collect``) built for the area the
 mouse stands in. :func:`emulator_link` opens the in-process emulator on a maze with a truth.
 Added for issue 12 (calibration) in its own module, leaving the bridge's modules unchanged.
 """
@@ -21,7 +21,7 @@ from firmware_bridge.links.base import Link
 from firmware_bridge.links.emu import EmuLink
 from firmware_bridge.recorder import TelemetryRecorder
 from firmware_bridge.session import Session, SessionStats
-from planner.collect import collection_program
+from planner.timing.collect import collection_program
 from planner.commands import Command
 from planner.maze import Maze
 from planner.timing import TimingModel

@@ -10,7 +10,7 @@ for every command, error codes) and adds what a real board has around it:
   moving, a battery sag that stretches every duration with driving time, and seeded noise.
   Loaded from a TOML (``--truth FILE``): a timing model file plus an ``[effects]`` table; the
   default (``firmware_bridge/truth/default.toml``) differs from every planner preset;
-* the **maze**: every motion is walked through the planner's lattice (``planner.fastest``);
+* the **maze**: every motion is walked through the planner's lattice (``planner.maze.lattice``);
   a motion that would cross a wall stops the mouse where it hits: the protocol's crash
   (``error(crash)``, detail = the command's index, then the session ends like a stop; SPEC.md
   section 5). Every command's telemetry carries the pose after it and the walls the mouse's
@@ -41,11 +41,11 @@ from typing import Any, Mapping
 
 from export.program import motion_to_command
 from firmware_bridge.errors import TruthError
-from planner.commands import Command
+from planner.commands import Command, turn_kind
 from planner.errors import PlannerError
-from planner.fastest import command_steps, lattice_open, start_pose
+from planner.maze.lattice import command_steps, lattice_open, start_pose
 from planner.maze import Heading, Maze
-from planner.timing import MotionContext, TimingModel, from_dict, try_duration, turn_kind
+from planner.timing import MotionContext, TimingModel, from_dict, try_duration
 from protocol.definitions import ERROR_CODES, VERSION
 from protocol.errors import OpcodeError
 from protocol.opcodes import decode_command
@@ -105,7 +105,7 @@ class Truth:
 
 
 def load_truth(path: str | os.PathLike[str] | None = None) -> Truth:
-    """A truth TOML: a timing model (planner/timing_presets layout) and ``[effects]``.
+    """A truth TOML: a timing model (planner/timing/presets layout) and ``[effects]``.
     ``None`` or ``"default"``: the shipped default; ``"fast"``: the quick test truth."""
     if path is None or str(path) in ("default", "fast"):
         path = TRUTH_DIR / f"{path or 'default'}.toml"

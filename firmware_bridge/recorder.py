@@ -1,6 +1,6 @@
 """Telemetry rows as they arrive: the board's telemetry plus the host's prediction and pose.
 
-Writes ``timing_data/<robot>/<run-id>.csv`` in the schema of :mod:`planner.telemetry`, one
+Writes ``timing_data/<robot>/<run-id>.csv`` in the schema of :mod:`planner.timing.telemetry`, one
 row per executed command, flushed as it arrives.
 """
 
@@ -16,10 +16,10 @@ from typing import Any
 
 from export.program import Program
 from planner.commands import Command
-from planner.fastest import command_steps, lattice_open, start_pose
+from planner.maze.lattice import command_steps, lattice_open, start_pose
 from planner.maze import Maze
 from planner.words import cell_text
-from planner.telemetry import TelemetryRow, TelemetryWriter, telemetry_path
+from planner.timing.telemetry import TelemetryRow, TelemetryWriter, telemetry_path
 from planner.timing import MotionContext, TimingModel, try_duration
 from protocol.config import POSE_UNKNOWN, TELEMETRY_CRASHED, walls_letters
 from protocol.errors import OpcodeError
@@ -46,7 +46,7 @@ class Expected:
 
 
 def expectations(program: Program, model: TimingModel | None, maze: Maze | None) -> list[Expected]:
-    """Per command: context, predicted duration (as ``planner.fastest.time_program`` times
+    """Per command: context, predicted duration (as ``planner.timing.program.time_program`` times
     it) and the pose after it (traced through ``maze``; None from the first impossible move)."""
     commands = program.commands
     out: list[Expected] = []

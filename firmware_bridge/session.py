@@ -42,15 +42,13 @@ from firmware_bridge.errors import (BadResumeFile, BridgeError, Crashed, Interru
 from firmware_bridge.links.base import Link
 from firmware_bridge.recorder import TelemetryRecorder
 from protocol import messages as M
-from protocol.config import LinkConfig
+from protocol.config import POSE_UNKNOWN, TELEMETRY_CRASHED, LinkConfig
 from protocol.errors import MessageError, ProtocolTimeoutError
-from protocol.config import POSE_UNKNOWN, TELEMETRY_CRASHED
-from protocol.events import Crashed as CrashEvent
-from protocol.frames import MAX_WIRE
-from protocol.events import (Connected, Executed, LinkLost, LinkRestored, McuError, McuReset,
-                             ProgramStored, RunFailed, RunFinished, RunLost, RunStarted, SessionLost,
-                             Stopped, TelemetryReceived, UploadFailed, UploadRestarted)
-from protocol.frames import FrameDecoder, crc32
+from protocol.events import (Connected, Crashed as CrashEvent, Executed, LinkLost, LinkRestored,
+                             McuError, McuReset, ProgramStored, RunFailed, RunFinished, RunLost,
+                             RunStarted, SessionLost, Stopped, TelemetryReceived, UploadFailed,
+                             UploadRestarted)
+from protocol.frames import MAX_WIRE, FrameDecoder, crc32
 from protocol.host import HostLink, HostState
 
 RESUME_FILE = "stream-resume.json"

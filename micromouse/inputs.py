@@ -8,7 +8,7 @@ from contextlib import contextmanager
 from typing import Iterator
 
 from planner.errors import NoRouteError
-from planner.formats import ParsedMaze, read_maze_file
+from planner.maze.formats import ParsedMaze, read_maze_file
 from planner.maze import Maze
 
 

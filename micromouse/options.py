@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import math
 
-from planner.profiles import PROFILES as _PLANNER_PROFILES
+from planner.timing.profiles import PROFILES as _PLANNER_PROFILES
 
-PROFILES = tuple(_PLANNER_PROFILES)  # the names; planner.profiles is import-light
+PROFILES = tuple(_PLANNER_PROFILES)  # the names; planner.timing.profiles is import-light
 TIMING_PRESETS = "stuart, kerikun-halfsize, classic"
 
 

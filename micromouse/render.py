@@ -174,7 +174,7 @@ def draw_explore(result: "ExploreResult", title: str | None = None) -> "Figure":
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LinearSegmentedColormap, Normalize
     from matplotlib.lines import Line2D
-    from planner.lattice import start_pose
+    from planner.maze.lattice import start_pose
 
     state = result.state
     maze = state.known

@@ -1,6 +1,6 @@
 """What the pictures draw of a route: the path the mouse runs, and one colour per planner.
 
-The path comes from the planner's half-cell lattice (:func:`planner.lattice.command_steps`,
+The path comes from the planner's half-cell lattice (:func:`planner.maze.lattice.command_steps`,
 the one definition of where each command goes): the lattice points a program sweeps, less
 the cell centres where the walk turns a corner without a pivot. There the mouse does not
 reach the centre: a smooth turn (FS90, F90, F45, ...) and every diagonal step cut the corner
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Iterable, Sequence
 
 from planner.commands import Command
-from planner.lattice import Pose, command_steps
+from planner.maze.lattice import Pose, command_steps
 from planner.route import Route
 
 if TYPE_CHECKING:

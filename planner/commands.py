@@ -164,3 +164,21 @@ def merge_straights(program: Iterable[Command]) -> tuple[Command, ...]:
         else:
             merged.append(command)
     return tuple(merged)
+
+
+TURN_KINDS = ("FS90", "F90", "F180", "F45", "F135", "FV90")
+"""The smooth turn kinds, each covering its left and right Op."""
+
+_KIND_OF_OP = {
+    Op.SEARCH90_LEFT: "FS90", Op.SEARCH90_RIGHT: "FS90",
+    Op.TURN90_LEFT: "F90", Op.TURN90_RIGHT: "F90",
+    Op.TURN180_LEFT: "F180", Op.TURN180_RIGHT: "F180",
+    Op.TURN45_LEFT: "F45", Op.TURN45_RIGHT: "F45",
+    Op.TURN135_LEFT: "F135", Op.TURN135_RIGHT: "F135",
+    Op.V90_LEFT: "FV90", Op.V90_RIGHT: "FV90",
+}
+
+
+def turn_kind(op: Op) -> str | None:
+    """The smooth turn kind of ``op`` ("F90", ...), ``None`` for straights, pivots, STOP."""
+    return _KIND_OF_OP.get(op)

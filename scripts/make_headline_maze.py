@@ -23,10 +23,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from planner.fastest import plan_fastest, time_program  # noqa: E402
-from planner.formats import save_maze  # noqa: E402
+from planner.route.fastest import plan_fastest
+from planner.timing.program import time_program
+from planner.maze.formats import save_maze  # noqa: E402
 from planner.maze import Heading, Maze, WallState  # noqa: E402
-from planner.search import bfs  # noqa: E402
+from planner.route.search import bfs  # noqa: E402
 from planner.timing import load_timing  # noqa: E402
 
 SIZE = 10

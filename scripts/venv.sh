@@ -14,5 +14,5 @@ fi
 .venv/bin/python -m pip install --quiet -e ".[rl,dev]"
 # compile the planner's numba kernel once now, so its machine code is on disk before the
 # first `micromouse plan` (which then only loads it)
-.venv/bin/python -c "from planner.fastest import compile_kernel; compile_kernel()"
+.venv/bin/python -c "from planner.route.fastest import compile_kernel; compile_kernel()"
 touch "$stamp"

@@ -62,8 +62,8 @@ def standin(config: str = "", *, sanitized: bool = True) -> Path:
 
 def lattice_file(maze_path: Path, out: Path) -> Path:
     """The maze as the stand-in reads it: the planner's lattice (cell centres and open walls)."""
-    from planner.fastest import lattice_open, start_pose
-    from planner.formats import load_maze
+    from planner.maze.lattice import lattice_open, start_pose
+    from planner.maze.formats import load_maze
     maze = load_maze(maze_path)
     grid = lattice_open(maze)
     x, y, h = start_pose(maze)
@@ -125,7 +125,7 @@ class StandInView:
         return sum(1 for f in self.lines() if f[0] == "B")
 
     def at_goal(self) -> bool:
-        from planner.formats import load_maze
+        from planner.maze.formats import load_maze
         poses = [f for f in self.lines() if f[0] in ("P", "C", "X")]
         if not poses or poses[-1][0] != "P" or self.maze_path is None:
             return False

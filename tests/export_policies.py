@@ -10,7 +10,7 @@ from typing import Any
 
 import torch
 
-from planner.generate import generate
+from planner.maze.generate import generate
 from planner.maze import Maze
 
 

@@ -16,13 +16,13 @@ import pytest
 from firmware_bridge.collect import collect, emulator_link, stream_logged
 from firmware_bridge.emulator import Effects, Truth, load_truth
 from micromouse.cli import main
-from planner.calibrate import (CalibrationError, ContextEffects, base_value, calibrate, parameter_names,
+from planner.timing.calibrate import (CalibrationError, ContextEffects, base_value, calibrate, parameter_names,
                                read_runs)
-from planner.collect import collection_program, open_area
+from planner.timing.collect import collection_program, open_area
 from planner.commands import Command, Op, parse_program
-from planner.formats import load_maze
+from planner.maze.formats import load_maze
 from planner.plan import plan
-from planner.telemetry import COLUMNS, TelemetryRow, dumps_telemetry
+from planner.timing.telemetry import COLUMNS, TelemetryRow, dumps_telemetry
 from planner.timing import MotionContext, Straight, Turn, dumps_timing, load_timing, replace_params
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,13 +5,12 @@ from __future__ import annotations
 import pytest
 from hypothesis import given, settings
 
-from planner.check import CheckReport, check_maze, posts_without_wall
-from planner.formats import ParsedMaze, dump_maze, parse_maze
-from planner.maze import Heading, Maze, WallState
-from planner.problems import (CODES, NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL,
+from planner.maze.check import CheckReport, check_maze, posts_without_wall
+from planner.maze.formats import ParsedMaze, dump_maze, parse_maze
+from planner.maze import Heading, Maze, WallState, reachable_cells
+from planner.maze.problems import (CODES, NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL,
                               START_NOT_ENCLOSED, UNKNOWN_BOUNDARY, UNKNOWN_WALLS,
                               WALL_DISAGREEMENT, Problem)
-from planner.search import reachable_cells
 from strategies import mazes
 from samples import CLEAN
 

@@ -14,12 +14,12 @@ import pytest
 
 from cli_run import run_json
 from micromouse.cli import build_parser, main
-from planner.formats import save_maze
+from planner.maze.formats import save_maze
 from planner.maze import Heading, Maze, WallState
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = str(ROOT / "mazes" / "headline.txt")
-PRESET = ROOT / "planner" / "timing_presets" / "classic.toml"
+PRESET = ROOT / "planner" / "timing" / "presets" / "classic.toml"
 
 
 

@@ -5,8 +5,8 @@ import json
 import pytest
 
 from micromouse.cli import main
-from planner.formats import save_maze
-from planner.generate import generate
+from planner.maze.formats import save_maze
+from planner.maze.generate import generate
 from planner.maze import Heading, Maze, WallState
 
 KEYS = {"maze", "strategy", "success", "search_time_s", "return_time_s", "explore_time_s",

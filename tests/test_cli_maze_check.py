@@ -13,7 +13,7 @@ import pytest
 
 from micromouse.cli import main
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
-from planner.formats import dump_maze, parse_maze
+from planner.maze.formats import dump_maze, parse_maze
 from planner.maze import Maze
 from samples import CLEAN
 

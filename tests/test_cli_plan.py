@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from micromouse.cli import main
-from planner.formats import save_maze
+from planner.maze.formats import save_maze
 from planner.maze import Heading, Maze, WallState
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,7 +100,7 @@ def test_demo_writes_its_picture(tmp_path, capsys):
 
 
 def test_plan_rl_rolls_out_the_shipped_policy_and_is_never_faster_than_fastest(tmp_path, capsys):
-    from planner.generate import generate
+    from planner.maze.generate import generate
 
     path = tmp_path / "m16.txt"
     save_maze(generate("braid", 16, 16, seed=3, contest=True), path)
@@ -120,7 +120,7 @@ def test_plan_policy_needs_the_rl_planner(corridor, capsys):
 
 def test_one_turn_is_not_one_turns(capsys) -> None:
     from planner.plan import plan
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
 
     open16 = str(Path(__file__).resolve().parents[1] / "mazes" / "open16.txt")
     assert main(["plan", open16, "--planner", "bfs"]) == 0

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from planner.check import check_maze
+from planner.maze.check import check_maze
 from planner.errors import MazeFormatError, NoRouteError
-from planner.formats import ParsedMaze, find_maze_files, read_maze_file
-from planner.problems import NO_ROUTE, UNKNOWN_WALLS
-from planner.search import bfs
+from planner.maze.formats import ParsedMaze, find_maze_files, read_maze_file
+from planner.maze.problems import NO_ROUTE, UNKNOWN_WALLS
+from planner.route.search import bfs
 
 EMPTY = "mackorone-mms/old/v2/res/maze/1x1.map"
 MAZE_TOOL = "micromouseonline-micromouse_maze_tool/mazefiles"

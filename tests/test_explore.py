@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from planner.commands import Command, Op, forward
-from planner.generate import generate
+from planner.maze.generate import generate
 from planner.maze import Heading, Maze, WallState
 from planner.timing import load_timing
 from planner.explore import (ExploreConfig, FastestSearch, FloodFill, Phase, Pose, Sensors,
@@ -14,7 +14,7 @@ from planner.explore import (ExploreConfig, FastestSearch, FloodFill, Phase, Pos
                              step_commands)
 from planner.explore.sensing import (flat_walls, lattice_wall_index, observe, sensed_indices,
                                      wall_at, wall_index, wall_count)
-from planner.formats import parse_maze
+from planner.maze.formats import parse_maze
 from samples import CLEAN
 
 STUART = load_timing("stuart")
@@ -173,7 +173,7 @@ def test_a_front_only_mouse_bumps_into_walls_it_could_not_see_and_still_learns()
 
 
 def test_batched_open_sides_match_the_planners_layout():
-    from planner.search import open_sides
+    from planner.route.search import open_sides
     from planner.explore.sensing import open_sides_batch
 
     mazes = small_mazes()

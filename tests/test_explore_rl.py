@@ -16,8 +16,8 @@ from planner.explore.learned import (LearnedSearch, SearchArgs, SearchSim, SimFl
                                      evaluate_search, load_search_policy, search_features,
                                      train_search)
 from planner.explore.sensing import flat_walls, initial_knowledge, open_sides_batch  # noqa: E402
-from planner.formats import save_maze  # noqa: E402
-from planner.generate import generate  # noqa: E402
+from planner.maze.formats import save_maze  # noqa: E402
+from planner.maze.generate import generate  # noqa: E402
 from planner.maze import Heading, Maze, WallState  # noqa: E402
 from planner.rl.sim import N_TURNS, action_table, action_times  # noqa: E402
 from planner.timing import load_timing  # noqa: E402

@@ -126,7 +126,7 @@ def test_onnx_and_table_drive_the_torch_route_on_contest_mazes(big, corpus: Path
     """A sample of the contest 16x16 mazes (bench/bench_export.py --routes runs all of them)."""
     from export.onnx import load_onnx
     from export.table import load_table, save_table, table_from_policy
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
     from planner.rl.evaluate import NetworkAgent, rollout
     from planner.timing import load_timing
     policy, meta, _, out = big
@@ -223,7 +223,7 @@ def test_int8_weights_are_int8_per_channel_and_agree_with_the_float_policy(big) 
 
 def test_export_program_streams_to_the_emulator_and_reaches_the_goal(big, folder: Path, capsys) -> None:
     from export.program import load_program_file, maze_digest
-    from planner.formats import dump_maze, load_maze
+    from planner.maze.formats import dump_maze, load_maze
     policy, meta, name, _ = big
     maze_path = folder / "route.txt"
     maze_path.write_bytes(dump_maze(generated(16, 1, seed=70)[0], "text"))
@@ -246,7 +246,7 @@ def test_export_program_streams_to_the_emulator_and_reaches_the_goal(big, folder
 
 def test_export_cli_writes_table_and_header_and_refuses_bad_requests(big, folder: Path, capsys) -> None:
     from export.table import load_table
-    from planner.formats import dump_maze, load_maze
+    from planner.maze.formats import dump_maze, load_maze
     _, meta, name, _ = big
     maze_path = folder / "cli.txt"
     maze_path.write_bytes(dump_maze(generated(16, 1, seed=80)[0], "text"))
@@ -271,7 +271,7 @@ def test_export_cli_writes_table_and_header_and_refuses_bad_requests(big, folder
 
 
 def test_export_json_speaks_the_documented_vocabulary(big, small, folder: Path, capsys) -> None:
-    from planner.formats import dump_maze
+    from planner.maze.formats import dump_maze
     from test_json_vocabulary import documented_names, keys
     names = documented_names()
     assert set(keys(small[4])) <= names

@@ -1,7 +1,7 @@
 """The fastest-time planner: geometry, self-consistency, and exactness by brute force.
 
 The brute force here is independent of the planner's graph: it walks programs command by
-command with :func:`planner.fastest.command_steps`, checks walls against the maze's own
+command with :func:`planner.maze.lattice.command_steps`, checks walls against the maze's own
 arrays, times each program incrementally with :func:`planner.timing.duration` (checked
 against :func:`time_program` whenever it improves). It prunes only by the time bound and
 by prefix dominance: a prefix that reaches the same situation (pose, speed, and the
@@ -20,11 +20,12 @@ from hypothesis import strategies as st
 
 from planner.commands import Command, Op, parse_program
 from planner.errors import InvalidMazeError, NoRouteError, TimingModelError
-from planner.fastest import (command_steps, fastest_on_route, plan_fastest, start_pose,
-                             time_program, trace)
+from planner.route.fastest import fastest_on_route, plan_fastest
+from planner.timing.program import time_program
+from planner.maze.lattice import command_steps, start_pose, trace
 from planner.maze import Heading, Maze, WallState
-from planner.profiles import PROFILES, get_profile
-from planner.search import bfs
+from planner.timing.profiles import PROFILES, get_profile
+from planner.route.search import bfs
 from planner.timing import MotionContext, load_timing, try_duration
 from requirements import need_module, unavailable
 from strategies import mazes
@@ -73,7 +74,7 @@ def test_trace_rejects_walls_and_lists_route_cells():
     maze = Maze.empty(3, 3, goals=[(2, 2)])
     points, pose = trace(parse_program("F45R D1 F45R"), maze)
     assert pose == (5, 5, 2)
-    from planner.fastest import route_of
+    from planner.route import route_of
     assert route_of(points, Heading.NORTH).cells == ((0, 0), (0, 1), (1, 1), (1, 2), (2, 2))
     closed = maze.with_walls([((0, 0), Heading.NORTH, WallState.WALL)])
     with pytest.raises(InvalidMazeError):
@@ -283,7 +284,7 @@ def goal_reachable(maze: Maze, model, profile_name: str) -> bool:
 
 
 def _generated_maze(kind: str, size: int, seed: int) -> Maze:
-    from planner.generate import generate
+    from planner.maze.generate import generate
     return generate(kind, size, size, seed=seed)
 
 
@@ -291,7 +292,7 @@ def _generated_maze(kind: str, size: int, seed: int) -> Maze:
 def small_mazes(draw):
     """Random small mazes: hypothesis walls, or one of the generator's four kinds."""
     try:
-        from planner.generate import MAZE_KINDS
+        from planner.maze.generate import MAZE_KINDS
     except ImportError:  # the generator is not there yet
         MAZE_KINDS = ()
     if MAZE_KINDS and draw(st.booleans()):
@@ -312,7 +313,7 @@ def _check_exact(maze: Maze, preset: str, profile: str) -> None:
         assert not goal_reachable(maze, model, profile)
         return
     points, _ = trace(plan.program, maze.known())  # the plan is a real walk
-    from planner.fastest import route_of
+    from planner.route import route_of
     assert route_of(points, maze.start_heading) == plan.route  # and its route a checked Route
     assert time_program(plan.program, model).time_s == plan.time_s
     found = brute_force(maze, model, profile, plan.time_s)
@@ -371,7 +372,7 @@ HEADLINE = __import__("pathlib").Path(__file__).resolve().parents[1] / "mazes" /
 
 
 def test_headline_maze_reproduces_the_seed_runs():
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
 
     maze = load_maze(HEADLINE)
     model = load_timing("stuart")
@@ -386,7 +387,7 @@ def test_headline_maze_reproduces_the_seed_runs():
 
 
 def test_compare_and_summary():
-    from planner.compare import compare_maze, summarise
+    from planner.route.compare import compare_maze, summarise
 
     model = load_timing("classic")
     rows = [compare_maze(Maze.empty(n, n), model, "diagonal", f"empty{n}") for n in (4, 6, 8)]
@@ -441,7 +442,7 @@ def test_gaps_in_the_outer_boundary_are_never_a_way_out(profile):
 # --------------------------------------------------------------------------- walk properties
 
 def _every_command_of_every_profile():
-    from planner.profiles import EXTRA_PROFILES
+    from planner.timing.profiles import EXTRA_PROFILES
 
     ops = {op for profile in (*PROFILES.values(), *EXTRA_PROFILES.values()) for op in profile.ops}
     for op in sorted(ops, key=lambda o: o.value):
@@ -512,7 +513,7 @@ def test_turns_of_a_diagonal_route_are_its_turning_commands():
 # --------------------------------------------------------------------------- the two searches
 
 def _scipy_plan(maze, model, profile):
-    from planner import fastest
+    from planner.route import fastest
 
     profile = get_profile(profile)
     return fastest._build_graph(maze.known(), model, profile).solve()
@@ -525,7 +526,7 @@ def _scipy_plan(maze, model, profile):
 def test_compiled_search_equals_the_scipy_graph(preset, profile, maze):
     """The numba kernel (the default) and the numpy graph searched by scipy (the fallback
     where numba is missing) find the same least time, or both no route."""
-    from planner import fastest
+    from planner.route import fastest
 
     need_module("numba")
     if not fastest._use_kernel():
@@ -541,5 +542,5 @@ def test_compiled_search_equals_the_scipy_graph(preset, profile, maze):
     assert plan.time_s == pytest.approx(expected.time_s, abs=1e-9)
     assert time_program(plan.program, model).time_s == plan.time_s
     points, _ = trace(plan.program, maze.known())
-    from planner.fastest import route_of
+    from planner.route import route_of
     assert route_of(points, maze.start_heading) == plan.route

@@ -12,10 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.errors import InvalidMazeError, MazeFileError, MazeFormatError, PlannerError
-from planner.formats import (MAX_FILE_BYTES, MazeWriteError, ParsedMaze, dump_maze, load_maze,
+from planner.maze.formats import (MAX_FILE_BYTES, MazeWriteError, ParsedMaze, dump_maze, load_maze,
                              parse_maze, read_maze_file, save_maze, sniff_format)
 from planner.maze import Heading, Maze, WallState, classic_goals
-from planner.problems import WALL_DISAGREEMENT
+from planner.maze.problems import WALL_DISAGREEMENT
 from strategies import mazes
 
 SMALL = """\
@@ -371,7 +371,7 @@ def test_parse_without_path_names_a_placeholder() -> None:
 
 
 def test_permission_error_becomes_one_line(tmp_path, monkeypatch) -> None:
-    import planner.formats as formats
+    import planner.maze.formats as formats
 
     path = tmp_path / "secret.txt"
     path.write_text(SMALL)
@@ -386,7 +386,7 @@ def test_permission_error_becomes_one_line(tmp_path, monkeypatch) -> None:
 
 
 def test_save_creates_the_folder_and_replaces_whole(tmp_path):
-    from planner.formats import load_maze, save_maze
+    from planner.maze.formats import load_maze, save_maze
 
     target = tmp_path / "new" / "folder" / "m.txt"
     save_maze(Maze.empty(3, 3), target)

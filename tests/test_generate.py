@@ -10,9 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.errors import InvalidMazeError
-from planner.generate import MAZE_KINDS, dead_ends, generate, removal_target
-from planner.maze import Heading, Maze, WallState, classic_goals
-from planner.search import reachable_cells
+from planner.maze.generate import MAZE_KINDS, dead_ends, generate, removal_target
+from planner.maze import Heading, Maze, WallState, classic_goals, reachable_cells
 
 SEEDS = st.integers(0, 2**32 - 1)
 SIDES = st.integers(1, 12)
@@ -215,7 +214,7 @@ def test_contest_partial_braid_removes_the_fraction(width: int, height: int, see
 
 
 def test_contest_mazes_pass_maze_check() -> None:
-    from planner import check, formats
+    from planner.maze import check, formats
     for kind in MAZE_KINDS:
         maze = generate(kind, 16, 16, seed=11, contest=True)
         problems = check.check_maze(formats.ParsedMaze(maze, "text"))
@@ -313,7 +312,7 @@ def test_cli_prints_text_without_output(capsys: pytest.CaptureFixture[str]) -> N
 
 
 def test_cli_writes_file_and_json(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
-    from planner import formats
+    from planner.maze import formats
     path = tmp_path / "m.maz"
     code = _main(["maze", "generate", "--kind", "braid", "--size", "16x16", "--seed", "5",
                   "--contest", "-o", str(path), "--json"])

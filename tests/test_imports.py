@@ -13,8 +13,8 @@ HEAVY = ("torch", "scipy", "numba", "matplotlib")
 
 @pytest.mark.parametrize("modules", [
     "planner",
-    "planner.fastest, planner.lattice, planner.program, planner.plan, planner.commands, "
-    "planner.timing, planner.compare, planner.search, planner.formats",
+    "planner.route.fastest, planner.maze.lattice, planner.timing.program, planner.plan, planner.commands, "
+    "planner.timing, planner.route.compare, planner.route.search, planner.maze.formats",
 ])
 def test_importing_the_planner_loads_no_heavy_library(modules):
     code = (f"import sys, {modules}\n"

@@ -20,7 +20,8 @@ import math
 import pytest
 
 from planner.errors import NoRouteError
-from planner.fastest import plan_fastest, time_program
+from planner.route.fastest import plan_fastest
+from planner.timing.program import time_program
 from planner.timing import load_timing, replace_params
 from requirements import need_module, unavailable
 from shared_corpus import corpus_path
@@ -156,7 +157,7 @@ def kerikun_dir(corpus):
 
 @pytest.mark.parametrize("name", sorted(REFERENCE_MS))
 def test_diagonal_profile_matches_or_beats_the_library(kerikun_dir, name):
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
 
     maze = load_maze(kerikun_dir / f"{name}.maze")
     model = load_timing("kerikun-halfsize")
@@ -174,7 +175,7 @@ def test_diagonal_profile_matches_or_beats_the_library(kerikun_dir, name):
 
 
 def test_every_kerikun_maze_plans_or_says_no_route(kerikun_dir):
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
 
     model = load_timing("kerikun-halfsize")
     planned = 0
@@ -210,7 +211,7 @@ def test_library_move_set_equals_the_library_cost_model_on_every_kerikun_maze(ke
     """The planner (``kerikun-halfsize`` with the library's move set) against the library's
     cost model searched independently: equal on every maze, the contest mazes with a measured
     library cost among them."""
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
 
     checked = 0
     for path in sorted(kerikun_dir.glob("*.maze")):
@@ -226,7 +227,7 @@ def test_library_move_set_equals_the_library_cost_model_on_every_kerikun_maze(ke
 def test_no_v90_bounce_beats_the_library_model(corpus):
     """japan13, where a V90 that bounced off a wall midpoint (issue 7) planned 16 ms below
     the library model's optimum (7254 against 7270 ms)."""
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
 
     path = corpus_path(corpus / "micromouseonline-mazefiles" / "classic") / "japan13.txt"
     assert _assert_library_optimum(load_maze(path), path.stem) == 7270.0
@@ -235,9 +236,9 @@ def test_no_v90_bounce_beats_the_library_model(corpus):
 @pytest.mark.parametrize("preset,profile", [("kerikun-halfsize", "diagonal"), ("kerikun-halfsize", "pivot"),
                                             ("stuart", "smooth"), ("classic", "diagonal")])
 def test_compiled_and_scipy_searches_agree_on_every_kerikun_maze(kerikun_dir, preset, profile):
-    from planner import fastest
-    from planner.formats import load_maze
-    from planner.profiles import get_profile
+    from planner.route import fastest
+    from planner.maze.formats import load_maze
+    from planner.timing.profiles import get_profile
 
     need_module("numba")
     if not fastest._use_kernel():

@@ -15,8 +15,9 @@ import pytest
 from fake_mms import FakeMms
 from planner.explore import ExploreConfig, FastestSearch, FloodFill
 from planner.explore.mms import MmsClient, mms_moves
-from planner.fastest import plan_fastest, trace
-from planner.generate import generate
+from planner.route.fastest import plan_fastest
+from planner.maze.lattice import trace
+from planner.maze.generate import generate
 from planner.maze import Heading, Maze, WallState
 from planner.timing import load_timing
 from requirements import need_module

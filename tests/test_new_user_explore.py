@@ -19,8 +19,8 @@ from micromouse.cli import build_parser, main
 from planner.commands import Command, Op, forward
 from planner.explore import ExploreConfig, FloodFill, Sensors, explore
 from planner.explore.mms import MmsError, merge_moves, mms_moves
-from planner.formats import load_maze, save_maze
-from planner.generate import generate
+from planner.maze.formats import load_maze, save_maze
+from planner.maze.generate import generate
 from planner.maze import Heading, Maze, WallState
 from planner.timing import load_timing
 from requirements import need_module
@@ -260,7 +260,7 @@ def test_consecutive_straights_go_to_mms_as_one_move():
         ["moveForwardHalf 3", "turnLeft45", "moveForwardHalf"]
     for seed in range(4):
         maze = generate("braid", 8, 8, seed=seed, contest=True)
-        from planner.fastest import plan_fastest
+        from planner.route.fastest import plan_fastest
 
         moves = mms_moves(plan_fastest(maze, CLASSIC, "diagonal").program)
         names = [move.partition(" ")[0] for move in moves]

@@ -16,7 +16,7 @@ from requirements import need_module
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = str(ROOT / "mazes" / "headline.txt")
-CLASSIC_TOML = ROOT / "planner" / "timing_presets" / "classic.toml"
+CLASSIC_TOML = ROOT / "planner" / "timing" / "presets" / "classic.toml"
 
 
 

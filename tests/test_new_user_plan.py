@@ -17,7 +17,7 @@ import pytest
 
 from micromouse.cli import build_parser, main
 from planner.errors import PlannerError
-from planner.formats import MazeWriteError, dump_maze, find_maze_files, parse_maze
+from planner.maze.formats import MazeWriteError, dump_maze, find_maze_files, parse_maze
 from planner.maze import classic_goals
 
 ROOT = Path(__file__).resolve().parents[1]

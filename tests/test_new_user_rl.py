@@ -24,8 +24,8 @@ torch.set_num_threads(1)
 from cli_run import cli, one_line  # noqa: E402
 from export_policies import saved, seeded_policy  # noqa: E402
 from micromouse.cli import main  # noqa: E402
-from planner.formats import save_maze  # noqa: E402
-from planner.generate import generate  # noqa: E402
+from planner.maze.formats import save_maze  # noqa: E402
+from planner.maze.generate import generate  # noqa: E402
 from planner.maze import Heading, WallState  # noqa: E402
 from test_json_vocabulary import documented_names, keys  # noqa: E402
 

@@ -17,8 +17,8 @@ torch.set_num_threads(1)
 
 from cli_run import cli, one_line  # noqa: E402
 from micromouse.cli import build_parser  # noqa: E402
-from planner.formats import save_maze  # noqa: E402
-from planner.generate import generate  # noqa: E402
+from planner.maze.formats import save_maze  # noqa: E402
+from planner.maze.generate import generate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SEARCH_POLICY = ROOT / "planner" / "explore" / "policies" / "search.pt"

@@ -70,8 +70,8 @@ def _show(figures: list[Figure], tmp_path: Path, *options: str) -> Figure:
 # ------------------------------------------------------------------ 1. the path the mouse runs
 
 def test_a_diagonal_route_is_drawn_as_its_lattice_walk_not_the_cell_staircase(figures, tmp_path) -> None:
-    from planner.formats import load_maze
-    from planner.lattice import trace
+    from planner.maze.formats import load_maze
+    from planner.maze.lattice import trace
     from planner.plan import plan
 
     figure = _show(figures, tmp_path, "--profile", "diagonal")
@@ -112,7 +112,7 @@ def test_the_walk_of_a_small_diagonal_program() -> None:
 
 
 def test_a_pivot_route_stays_on_the_cell_centres_and_a_smooth_one_cuts_its_corners(figures, tmp_path) -> None:
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
     from planner.plan import plan
 
     maze = load_maze(HEADLINE)

@@ -14,14 +14,15 @@ import numpy as np
 import pytest
 
 from planner.commands import Op, format_program
-from planner.fastest import fastest_on_route, plan_fastest, time_program
-from planner.formats import load_maze
-from planner.generate import generate
+from planner.route.fastest import fastest_on_route, plan_fastest
+from planner.timing.program import time_program
+from planner.maze.formats import load_maze
+from planner.maze.generate import generate
 from planner.maze import Heading, Maze, WallState
 from planner.rl.evaluate import BfsGreedyAgent, OracleAgent, RandomAgent, evaluate_agent, rollout, summarise
 from planner.rl.sim import N_TURNS, BatchSim, MazePool, MazeTables, RewardConfig, action_table, action_times
 from planner.rl.tabular import solve
-from planner.search import bfs
+from planner.route.search import bfs
 from planner.timing import load_timing
 from requirements import need_module
 
@@ -278,7 +279,7 @@ def cli(*argv):
 
 
 def test_cli_evaluate_json_names(tmp_path):
-    from planner.formats import save_maze
+    from planner.maze.formats import save_maze
     paths = []
     for i in range(2):
         path = tmp_path / f"m{i}.txt"

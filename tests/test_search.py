@@ -10,9 +10,9 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra as csgraph_dijkstra
 
 from planner.errors import InvalidMazeError, NoRouteError
-from planner.maze import Heading, Maze, WallState
+from planner.maze import Heading, Maze, WallState, reachable_cells
 from planner.route import Route
-from planner.search import bfs, dijkstra, reachable_cells
+from planner.route.search import bfs, dijkstra
 
 
 @st.composite

@@ -1,10 +1,10 @@
-"""planner.telemetry: the CSV schema the bridge writes and calibration reads."""
+"""planner.timing.telemetry: the CSV schema the bridge writes and calibration reads."""
 
 import io
 
 import pytest
 
-from planner.telemetry import (COLUMNS, SCHEMA_VERSION, TelemetryFormatError, TelemetryRow,
+from planner.timing.telemetry import (COLUMNS, SCHEMA_VERSION, TelemetryFormatError, TelemetryRow,
                                TelemetryWriter, dumps_telemetry, iter_telemetry, read_telemetry,
                                read_telemetry_folder, telemetry_path)
 
@@ -19,7 +19,7 @@ def row(index, **changes):
 
 
 def test_rows_round_trip_and_every_column_is_documented():
-    import planner.telemetry as module
+    import planner.timing.telemetry as module
 
     rows = [row(0), row(1, walls="NW", crashed=1, x=None, y=None, heading=None, predicted_s=None)]
     assert list(iter_telemetry(io.StringIO(dumps_telemetry(rows)))) == rows

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from planner.commands import Command, Op, parse_program
 from planner.errors import TimingModelError
-from planner.fastest import time_program
+from planner.timing.program import time_program
 from planner.timing import (MotionContext, dumps_timing, duration, load_timing, loads_timing,
                             preset_names, replace_params, save_timing, straight_time)
 

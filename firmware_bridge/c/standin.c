@@ -166,7 +166,7 @@ static int flash_read(void *ctx, uint8_t slot, uint32_t offset, uint8_t *data, s
     return 0;
 }
 
-/* ---- the motion model: the planner's lattice walk (planner/fastest.py command_steps) ---- */
+/* ---- the motion model: the planner's lattice walk (planner/maze/lattice.py command_steps) ---- */
 
 static const int DX[8] = {0, 1, 1, 1, 0, -1, -1, -1};
 static const int DY[8] = {1, 1, 0, -1, -1, -1, 0, 1};

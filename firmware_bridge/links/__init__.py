@@ -1,7 +1,7 @@
 """Links: one interface to the board whatever carries the bytes (python-can's ``BusABC`` shape).
 
-:class:`~firmware_bridge.links.base.Link` is the abstract base; backends register by name and
-:func:`open_link` picks one from a single string:
+:class:`~firmware_bridge.links.base.Link` is the abstract base; backends register by name
+(:mod:`~firmware_bridge.links.registry`) and :func:`open_link` picks one from a single string:
 
 * ``emu://?maze=FILE&seed=1&faults=0.01&baud=115200&speed=0``: the mock MCU inside this
   process (:mod:`firmware_bridge.links.emu`); ``speed=0`` runs in virtual time;
@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import serial
 
-from firmware_bridge.links.base import BACKENDS, Link, backend_for, open_link, register_backend
+from firmware_bridge.links.base import Link
+from firmware_bridge.links.registry import BACKENDS, backend_for, open_link, register_backend
 
 if "firmware_bridge.links" not in serial.protocol_handler_packages:
     serial.protocol_handler_packages.append("firmware_bridge.links")

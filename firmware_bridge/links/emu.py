@@ -118,7 +118,7 @@ def parse_emu_url(channel: str) -> dict[str, Any]:
 
 def emulator_from_options(options: dict[str, Any], *, host_baud: int | None = None) -> Emulator:
     """An Emulator configured from parsed ``emu://`` options."""
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
 
     maze = load_maze(options["maze"])
     truth = load_truth(options.get("truth"))

@@ -107,7 +107,7 @@ def load_program(args: argparse.Namespace) -> Loaded:
                 raise mismatch
     timing = load_timing(timing_name) if timing_name else None
     if file.predicted_s is None and timing is not None:
-        from planner.fastest import time_program
+        from planner.timing.program import time_program
 
         try:
             from dataclasses import replace

@@ -70,7 +70,7 @@ def expand_runs(items: list[str]) -> list[str]:
         if path.is_dir():
             found = sorted(str(p) for p in path.rglob("*.csv"))
             if not found:
-                from planner.calibrate import CalibrationError
+                from planner.timing.calibrate import CalibrationError
 
                 raise CalibrationError("folder holds no telemetry CSV", path=item)
             out += found
@@ -80,8 +80,8 @@ def expand_runs(items: list[str]) -> list[str]:
 
 
 def _area(text: str) -> Any:
-    from planner.calibrate import CalibrationError
-    from planner.collect import open_area
+    from planner.timing.calibrate import CalibrationError
+    from planner.timing.collect import open_area
 
     try:
         width, height = (int(v) for v in text.lower().split("x"))
@@ -107,8 +107,8 @@ def _collect(args: argparse.Namespace, model: Any) -> str:
     args.repeats = args.repeats or 1
     if port.startswith("emu://"):
         from firmware_bridge.links.emu import parse_emu_url
-        from planner.calibrate import CalibrationError
-        from planner.formats import load_maze
+        from planner.timing.calibrate import CalibrationError
+        from planner.maze.formats import load_maze
 
         options = parse_emu_url(port)
         maze = load_maze(options["maze"])
@@ -170,7 +170,7 @@ def fitted_name(args: argparse.Namespace, runs: list[Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from micromouse.output import output_path, print_json, write_failed
-    from planner.calibrate import (CalibrationError, calibrate, calibrated_description, effects_comment,
+    from planner.timing.calibrate import (CalibrationError, calibrate, calibrated_description, effects_comment,
                                    read_runs)
     from planner.timing import dumps_timing, load_timing
 

@@ -40,7 +40,7 @@ def _pct(value: float | None) -> str:
 def run(args: argparse.Namespace) -> int:
     from micromouse.inputs import load_maze
     from micromouse.output import print_json, progress
-    from planner.compare import compare_maze, summarise
+    from planner.route.compare import compare_maze, summarise
     from planner.errors import PlannerError
     from planner.words import plural
     from planner.timing import load_timing

@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.render import write_png
     from micromouse.render_route import outcome_line
     from planner.words import plural
-    from planner.check import check_maze
+    from planner.maze.check import check_maze
     from micromouse.inputs import about_maze, read_maze
     from micromouse.output import output_path
     from planner.plan import plan

@@ -193,9 +193,9 @@ def _picture(path: str, maze: "Maze", row: dict, model: "TimingModel", profile: 
     from micromouse.render_route import RouteLine, route_line
     from planner.commands import parse_program
     from planner.errors import NoRouteError
-    from planner.fastest import fastest_on_route, plan_fastest
+    from planner.route.fastest import fastest_on_route, plan_fastest
     from planner.route import Route
-    from planner.search import bfs
+    from planner.route.search import bfs
 
     def seconds(value: float | None) -> str:
         return "no route" if value is None else f"{value:.2f} s"

@@ -65,7 +65,7 @@ def _shown(path: str | Path) -> str:
 
 def truth_parameters(truth: Any) -> dict[str, float]:
     """The emulator truth in calibration's parameter names (the two overheads add up)."""
-    from planner.calibrate import ContextEffects, base_value, parameter_names
+    from planner.timing.calibrate import ContextEffects, base_value, parameter_names
 
     fx = truth.effects
     effects = ContextEffects(fx.turn_entry_gain, fx.pivot_entry_s_per_mps, fx.sag_per_minute)
@@ -85,9 +85,9 @@ def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json, progress, write_failed
     from micromouse.render import write_png
     from micromouse.render_route import outcome_line
-    from planner.calibrate import CalibrationError, calibrate, calibrated_description, effects_comment, read_runs
+    from planner.timing.calibrate import CalibrationError, calibrate, calibrated_description, effects_comment, read_runs
     from planner.commands import format_program
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
     from planner.plan import plan
     from planner.timing import dumps_timing, load_timing
 
@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
 
     def fresh(run_id: str) -> str:
         """A run id whose log this loop owns: an earlier loop's file of that name is replaced."""
-        from planner.telemetry import telemetry_path
+        from planner.timing.telemetry import telemetry_path
 
         telemetry_path(telemetry, robot, run_id).unlink(missing_ok=True)
         return run_id

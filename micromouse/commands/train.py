@@ -195,7 +195,7 @@ def _check_routes(mazes: list, paths: list[str]) -> None:
     """A training maze must have a route: on one without, every episode times out and
     nothing is learnt (an evaluation maze without one is reported as no_route instead)."""
     from planner.errors import NoRouteError
-    from planner.search import bfs
+    from planner.route.search import bfs
 
     for maze, path in zip(mazes, paths):
         try:

@@ -18,7 +18,7 @@ search profile's commands (:func:`step_commands`); on entering the cell it sense
 
 Time: each phase's commands (straights of consecutive steps merged, the mouse rolls through
 cells it decides to go straight in) timed from rest to rest by
-:func:`planner.fastest.time_program` under the TimingModel, the phases one after another
+:func:`planner.timing.program.time_program` under the TimingModel, the phases one after another
 (the mouse stops at the goal and where the proof completes). The search profile decides the
 turns: ``pivot`` turns in place (L, R, U), ``smooth`` takes the search turn FS90 and turns
 around in place (U) at dead ends, as a real search mouse does.
@@ -42,7 +42,7 @@ from planner.explore.strategies import (Decision, FollowedPlan, Pose, Strategy, 
                                         plan_to)
 
 if TYPE_CHECKING:
-    from planner.fastest import FastestPlan
+    from planner.route.fastest import FastestPlan
 
 SEARCH_PROFILES = ("pivot", "smooth")
 
@@ -252,7 +252,7 @@ def next_decision(state: ExploreState, strategy: Strategy) -> Decision:
 
 def phase_times(state: ExploreState, model: TimingModel) -> tuple[float, float, float]:
     """Seconds of the search, explore and return phases, each from rest to rest."""
-    from planner.fastest import time_program
+    from planner.timing.program import time_program
 
     return tuple(time_program(merge_straights(commands), model).time_s if commands else 0.0
                  for commands in state.commands)  # type: ignore[return-value]
@@ -329,7 +329,7 @@ def finish(truth: Maze, strategy_name: str, state: ExploreState, records: tuple[
            config: ExploreConfig) -> ExploreResult:
     """The result of a finished run: phase times, the fast run on the final known map
     against the fast run with the whole maze known."""
-    from planner.fastest import plan_fastest
+    from planner.route.fastest import plan_fastest
 
     search_s, explore_s, return_s = phase_times(state, config.model)
     reached_goal = any(cell in truth.goals for cell in state.path)

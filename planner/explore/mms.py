@@ -32,7 +32,7 @@ do), and the mouse re-senses and re-plans. A reset in the
 simulator (``wasReset``) is acknowledged and the search starts again from the start cell,
 keeping the map.
 
-Geometry of moves (the half-cell lattice of :mod:`planner.fastest`): the mouse stands on a
+Geometry of moves (the half-cell lattice of :mod:`planner.maze.lattice`): the mouse stands on a
 cell centre facing along the grid, or on a wall midpoint facing diagonally; a half step moves
 it one lattice unit along the grid, or one diagonal unit (wall midpoint to wall midpoint).
 """
@@ -42,14 +42,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
-from planner.commands import Command, Op
+from planner.commands import Command, Op, turn_kind
 from planner.errors import InvalidMazeError, NoRouteError, PlannerError
 from planner.maze import Cell, Heading, Maze, WallState, classic_goals
 from planner.explore.explorer import (ExploreConfig, ExploreState, Phase, advance, begin,
                                       next_decision, phase_times)
 from planner.explore.sensing import SIDES, apply_walls, flat_walls, lattice_wall_index
 from planner.explore.strategies import Decision, Pose, Strategy, flood_distances
-from planner.timing import turn_kind
 
 WALL_LETTERS = "nesw"
 
@@ -339,7 +338,7 @@ class MmsClient:
     def fast_run(self, state: ExploreState) -> bool:
         """Face the start heading, then run the fastest program on the known map; True when
         it reached the goal, False after a crash (the position is then re-read)."""
-        from planner.fastest import plan_fastest
+        from planner.route.fastest import plan_fastest
 
         pose = state.pose
         for command in _turns(2 * ((Heading.NORTH - pose.heading) % 4)):

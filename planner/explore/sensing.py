@@ -93,7 +93,7 @@ def wall_at(width: int, height: int, x: int, y: int, heading: int) -> int:
 
 def lattice_wall_index(width: int, height: int, px: int, py: int) -> int | None:
     """The flat index of the wall at half-cell lattice point ``(px, py)`` (cell ``(x, y)``'s
-    centre is ``(2x+1, 2y+1)``, as in :mod:`planner.fastest`); ``None`` at a centre or post."""
+    centre is ``(2x+1, 2y+1)``, as in :mod:`planner.maze.lattice`); ``None`` at a centre or post."""
     if px % 2 == 0 and py % 2 == 1:
         return (height + 1) * width + (py - 1) // 2 * (width + 1) + px // 2
     if px % 2 == 1 and py % 2 == 0:
@@ -181,7 +181,7 @@ def apply_walls(known: Maze, walls: Iterable[tuple[Cell, Heading, WallState]], *
 def open_sides_batch(walls: np.ndarray, width: int, height: int, *, unknown_open: bool = False
                      ) -> np.ndarray:
     """``(B, height, width, 4)`` booleans from ``(B, walls)`` flat maps: which side of each
-    cell (by Heading) is open and leads to a cell, the layout of :func:`planner.search.open_sides`
+    cell (by Heading) is open and leads to a cell, the layout of :func:`planner.route.search.open_sides`
     that the RL sim's tables (``planner.rl.sim``) are built on, so a batched exploration sim
     can feed the same tables its partial maps. ``unknown_open``: count unknown walls open
     (the optimistic map) rather than closed (the known map)."""

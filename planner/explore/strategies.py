@@ -8,7 +8,7 @@ following); the explorer passes it back unchanged, so strategies stay pure.
 * :class:`FloodFill`: the classic. Cell distances to the targets by breadth-first flood on
   the optimistic map, re-computed at every cell; step to the neighbour with the lowest
   distance, ahead first on ties.
-* :class:`FastestSearch`: the exact fastest planner (:func:`planner.fastest.plan_fastest`)
+* :class:`FastestSearch`: the exact fastest planner (:func:`planner.route.fastest.plan_fastest`)
   on the optimistic map, from the pose to the targets under a timing model and the search
   profile; the plan is followed cell by cell and planned again only when a sensed wall
   closes a wall it crosses (or the mouse leaves it). Closing walls only removes routes, so
@@ -27,7 +27,7 @@ import numpy as np
 from planner.commands import Op
 from planner.errors import NoRouteError
 from planner.maze import Cell, Heading, Maze, WallState
-from planner.profiles import PROFILES, Profile
+from planner.timing.profiles import PROFILES, Profile
 from planner.timing import TimingModel
 from planner.explore.sensing import flat_walls, lattice_wall_index, wall_index, with_flat_walls
 
@@ -144,7 +144,7 @@ class FollowedPlan:
 
 
 def crossed_walls(maze: Maze, points: Sequence[tuple[int, int]]) -> frozenset[int]:
-    """Flat indices of the walls a lattice walk (:func:`planner.fastest.trace`) crosses."""
+    """Flat indices of the walls a lattice walk (:func:`planner.maze.lattice.trace`) crosses."""
     return frozenset(index for px, py in points
                      if (index := lattice_wall_index(maze.width, maze.height, px, py)) is not None)
 
@@ -153,7 +153,8 @@ def plan_to(maze: Maze, pose: Pose, targets: frozenset[Cell], model: TimingModel
             profile: str | Profile) -> FollowedPlan | None:
     """The fastest plan on ``maze`` (open walls only) from ``pose`` to any target, as a
     plan to follow; ``None`` where no target can be reached."""
-    from planner.fastest import plan_fastest, start_pose, trace
+    from planner.route.fastest import plan_fastest
+    from planner.maze.lattice import start_pose, trace
 
     problem = maze.replace(start=pose.cell, start_heading=pose.heading, goals=targets)
     try:

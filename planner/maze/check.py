@@ -24,12 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.formats import ParsedMaze, read_maze_file
-from planner.maze import Cell, Heading, Maze, WallState
+from planner.maze.formats import ParsedMaze, read_maze_file
+from planner.maze.model import Cell, Heading, Maze, WallState, reachable_cells
 from planner.words import cell_text, cells_text, plural
-from planner.problems import (NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL, START_NOT_ENCLOSED,
+from planner.maze.problems import (NO_ROUTE, OPEN_BOUNDARY, POST_WITHOUT_WALL, START_NOT_ENCLOSED,
                               UNKNOWN_BOUNDARY, UNKNOWN_WALLS, Problem)
-from planner.search import reachable_cells
 
 RULES = ("classic", "half-size")
 """The contest rule sets a maze is checked against (see the module docstring)."""

@@ -58,7 +58,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from planner.errors import InvalidMazeError
-from planner.maze import MAX_SIZE, MIN_SIZE, Maze, WallState, classic_goals
+from planner.maze.model import MAX_SIZE, MIN_SIZE, Maze, WallState, classic_goals
 
 MazeKind = Literal["perfect", "braid", "partial-braid", "labyrinth"]
 MAZE_KINDS: tuple[str, ...] = get_args(MazeKind)

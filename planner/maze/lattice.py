@@ -31,13 +31,11 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from planner.commands import Command, Op
+from planner.commands import Command, Op, turn_kind
 from planner.errors import InvalidMazeError
-from planner.maze import Cell, Heading, Maze, WallState
-from planner.route import Route
-from planner.timing import turn_kind
+from planner.maze.model import Maze, WallState
 
-__all__ = ["DIRS", "Pose", "command_steps", "lattice_open", "route_of", "start_pose", "trace"]
+__all__ = ["DIRS", "Pose", "command_steps", "lattice_open", "start_pose", "trace"]
 
 DIRS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
 """Unit lattice vectors of the eight headings, north first, clockwise."""
@@ -157,15 +155,3 @@ def trace(program: Iterable[Command], maze: Maze, start: Pose | None = None
 def start_pose(maze: Maze) -> Pose:
     x, y = maze.start
     return (2 * x + 1, 2 * y + 1, 2 * int(maze.start_heading))
-
-
-def route_of(points: Sequence[tuple[int, int]], start_heading: Heading) -> Route:
-    """The cells whose centres a lattice walk passes, in order (a diagonal passes the cells
-    between its wall midpoints)."""
-    cells: list[Cell] = []
-    for x, y in points:
-        if x % 2 == 1 and y % 2 == 1:
-            cell = ((x - 1) // 2, (y - 1) // 2)
-            if not cells or cells[-1] != cell:
-                cells.append(cell)
-    return Route(tuple(cells), start_heading)

@@ -267,3 +267,16 @@ class Maze:
 
     def has_unknown_walls(self) -> bool:
         return WallState.UNKNOWN in self.horizontal or WallState.UNKNOWN in self.vertical
+
+
+def reachable_cells(maze: Maze) -> frozenset[Cell]:
+    """Every cell reachable from the start through known-open walls."""
+    seen = {maze.start}
+    frontier = [maze.start]
+    while frontier:
+        cell = frontier.pop()
+        for _, nxt in maze.open_moves(cell):
+            if nxt not in seen:
+                seen.add(nxt)
+                frontier.append(nxt)
+    return frozenset(seen)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from planner.maze import Cell
+from planner.maze.model import Cell
 
 WALL_DISAGREEMENT = "wall-disagreement"
 OPEN_BOUNDARY = "open-boundary"

@@ -26,12 +26,13 @@ import numpy as np
 
 from planner.commands import Command, format_program
 from planner.errors import NoRouteError
-from planner.fastest import fastest_on_route, plan_fastest, time_program
+from planner.route.fastest import fastest_on_route, plan_fastest
+from planner.timing.program import time_program
 from planner.maze import Maze
 from planner.route import Route
 from planner.rl.sim import DX, DY, N_TURNS, TURN_QUARTERS, BatchSim, MazePool, action_table
 from planner.rl.mazesets import time_tables
-from planner.search import bfs
+from planner.route.search import bfs
 from planner.timing import TimingModel
 
 

@@ -1,6 +1,6 @@
 """Maze sets for training and evaluation, curricula, and timing domain randomisation.
 
-A set is drawn from the generators of :mod:`planner.generate` by a spec string, one or more
+A set is drawn from the generators of :mod:`planner.maze.generate` by a spec string, one or more
 ``kind[:fraction]@WxH*count`` parts joined by ``+``, e.g. ``braid@16x16*200+partial-braid:0.3@16x16*200``
 (contest rules on by default). The extra kind ``open:p`` is a braid with a share p of
 its remaining inner walls knocked out at random (never the start cell's walls nor the goal
@@ -25,7 +25,7 @@ import numpy as np
 
 from planner.errors import InvalidMazeError, NoRouteError, PlannerError
 from planner.maze import Maze, WallState
-from planner.generate import MAZE_KINDS, generate
+from planner.maze.generate import MAZE_KINDS, generate
 from planner.rl.sim import MazeTables, action_times
 from planner.commands import Command
 from planner.timing import Straight, TimingModel, replace_params
@@ -90,7 +90,7 @@ def check_spec(spec: str, *, contest: bool = True) -> tuple[SetPart, ...]:
 
 def time_disagrees(maze: Maze, model: TimingModel, profile: str = "pivot") -> bool:
     """Whether the fastest route beats the BFS route run as fast as possible."""
-    from planner.compare import compare_maze
+    from planner.route.compare import compare_maze
     c = compare_maze(maze, model, profile)
     return c.saved_s is not None and c.saved_s > 1e-9
 

@@ -2,7 +2,7 @@
 
 The policy is rolled out greedily (its most likely valid action at each step) on the known
 maze; the program is the policy's own commands, timed by the same
-:func:`planner.fastest.time_program` as every planner. ``planner.plan`` can offer it as
+:func:`planner.timing.program.time_program` as every planner. ``planner.plan`` can offer it as
 ``--planner rl``.
 """
 
@@ -12,12 +12,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from planner.errors import NoRouteError
-from planner.fastest import time_program
+from planner.timing.program import time_program
 from planner.maze import Maze
-from planner.plan import PlanOutcome, no_route_reason
+from planner.route.outcome import PlanOutcome, no_route_reason
 from planner.rl.checkpoint import PolicyError, check_fits, read_meta
 from planner.route import Route
-from planner.search import bfs
+from planner.route.search import bfs
 from planner.rl.evaluate import NetworkAgent
 
 if TYPE_CHECKING:

@@ -4,7 +4,7 @@ commands under a TimingModel.
 The world is the planner's: a command runs from rest to rest (the pivot profile never
 carries speed into a pivot, and a straight exits at the entry speed of what follows, which
 under ``pivot`` is rest), so each command's time is ``planner.timing.duration`` of that
-command from rest, the same number :func:`planner.fastest.time_program` adds up.
+command from rest, the same number :func:`planner.timing.program.time_program` adds up.
 
 Actions (:data:`ACTIONS` for a maze of size n: ``L R U F1 .. F(n-1)``):
 
@@ -34,7 +34,7 @@ import numpy as np
 
 from planner.commands import Command, Op, forward
 from planner.maze import Maze
-from planner.search import open_sides
+from planner.route.search import open_sides
 from planner.timing import MotionContext, TimingModel, duration
 
 DX = np.array([0, 1, 0, -1], np.int64)

@@ -9,10 +9,11 @@ from typing import Any, Iterable
 
 from planner.commands import Command, format_program
 from planner.errors import NoRouteError
-from planner.fastest import FastestPlan, fastest_on_route, plan_fastest
+from planner.route.outcome import no_route_reason
+from planner.route.fastest import FastestPlan, fastest_on_route, plan_fastest
 from planner.maze import Maze
-from planner.profiles import Profile, get_profile
-from planner.search import bfs
+from planner.timing.profiles import Profile, get_profile
+from planner.route.search import bfs
 from planner.timing import TimingModel
 
 
@@ -77,8 +78,6 @@ class Comparison:
 
 def compare_maze(maze: Maze, model: TimingModel, profile: str | Profile, name: str = "") -> Comparison:
     """BFS (fewest moves, run as fast as possible with the profile) versus fastest."""
-    from planner.plan import no_route_reason
-
     profile = get_profile(profile)
     known = maze.known()
     try:

@@ -1,8 +1,7 @@
 """The exact fastest-time planner.
 
-Geometry is :mod:`planner.lattice` (a walk of half steps per command), timing
-:mod:`planner.program`; both are re-exported here for the callers that import them from
-this module.
+Geometry is :mod:`planner.maze.lattice` (a walk of half steps per command), the time of a
+program :mod:`planner.timing.program`.
 
 The planner is Dijkstra over states (pose, speed, whether a straight just ended) whose
 edges are single commands weighted by the same :func:`planner.timing.duration` that
@@ -14,7 +13,7 @@ pivots (kerikun11's model), the speed layers collapse into one: stopping can onl
 time there, and a straight split in two is never faster than the whole one. As some
 fastest program never runs two straights in a row, straights are only added from states
 another command (or the start) enters to states another command leaves (or goals).
-The search is :mod:`planner.kernel`, compiled with numba: Dijkstra over this graph without
+The search is :mod:`planner.route.kernel`, compiled with numba: Dijkstra over this graph without
 building it (each settled state generates its commands from maze-independent tables cached
 per model and profile). Where numba is missing, or ``MICROMOUSE_PLANNER=scipy``, the graph
 is built with numpy and searched with scipy's C Dijkstra (:func:`_build_graph`).
@@ -32,19 +31,17 @@ from typing import Iterable, NamedTuple, Sequence
 
 import numpy as np
 
-from planner.commands import Command, Op, count_turns, merge_straights, turn_degrees
+from planner.commands import Command, Op, count_turns, merge_straights, turn_degrees, turn_kind
 from planner.errors import InvalidMazeError, NoRouteError, TimingModelError
-from planner.lattice import (DIRS, Pose, command_steps, lattice_open, route_of, start_pose,
-                             trace)
+from planner.maze.lattice import DIRS, Pose, command_steps, lattice_open, start_pose, trace
+from planner.route.model import Route, route_of
 from planner.maze import Cell, Heading, Maze, WallState
 from planner.words import cell_text, cells_text
-from planner.profiles import Profile, get_profile
-from planner.program import ProgramTiming, time_program
-from planner.route import Route
-from planner.timing import MotionContext, TimingModel, try_duration, turn_kind
+from planner.timing.profiles import Profile, get_profile
+from planner.timing.program import ProgramTiming, time_program
+from planner.timing import MotionContext, TimingModel, try_duration
 
-__all__ = ["DIRS", "FastestPlan", "Pose", "ProgramTiming", "command_steps", "fastest_on_route",
-           "lattice_open", "plan_fastest", "route_of", "start_pose", "time_program", "trace"]
+__all__ = ["FastestPlan", "fastest_on_route", "plan_fastest"]
 
 
 # --------------------------------------------------------------------------- the plan
@@ -85,7 +82,7 @@ def plan_fastest(maze: Maze, model: TimingModel, profile: str | Profile = "pivot
 
 
 def _use_kernel() -> bool:
-    """Whether to search with the compiled kernel (:mod:`planner.kernel`): where numba is
+    """Whether to search with the compiled kernel (:mod:`planner.route.kernel`): where numba is
     installed and ``MICROMOUSE_PLANNER`` is not ``scipy`` (the graph built with numpy and
     searched by scipy, kept as the reference the kernel is tested against)."""
     global _KERNEL
@@ -93,7 +90,7 @@ def _use_kernel() -> bool:
         if os.environ.get("MICROMOUSE_PLANNER", "") == "scipy":
             return False
         try:
-            import planner.kernel  # noqa: F401  (numba: about a second, once per process)
+            import planner.route.kernel  # noqa: F401  (numba: about a second, once per process)
         except (ImportError, RuntimeError, OSError):
             # no numba, or no writable place for its cache (numba refuses cache=True then):
             # the scipy search gives the same plans, only slower
@@ -807,7 +804,7 @@ def _build_graph(maze: Maze, model: TimingModel, profile: Profile) -> _Graph:
 # --------------------------------------------------------------------------- the compiled search
 
 class _KernelTables(NamedTuple):
-    """Everything :func:`planner.kernel.search` needs that does not depend on the maze, for
+    """Everything :func:`planner.route.kernel.search` needs that does not depend on the maze, for
     one (model, profile): the speed layers and every command's weight from each."""
 
     layers: tuple[tuple[int, float], ...]
@@ -836,7 +833,7 @@ class _KernelTables(NamedTuple):
 def _kernel_tables(model: TimingModel, profile: Profile) -> _KernelTables:
     """The layers and weights of :func:`_build_graph`'s graph, as tables: free layers (0,
     speed) and after-straight layers (1, exit speed), or one layer where they collapse."""
-    from planner.kernel import OPS
+    from planner.route.kernel import OPS
 
     op_index = {op: i for i, op in enumerate(OPS)}
     ops = profile.ops
@@ -931,10 +928,10 @@ def _kernel_tables(model: TimingModel, profile: Profile) -> _KernelTables:
 
 
 def _solve_compiled(maze: Maze, model: TimingModel, profile: Profile) -> FastestPlan:
-    """:func:`plan_fastest` by :func:`planner.kernel.search`; the program is read off the
+    """:func:`plan_fastest` by :func:`planner.route.kernel.search`; the program is read off the
     moves that reached each state of the best path, each timed with the number its edge
     weighed, and the route is the cells the kernel saw the path pass."""
-    from planner.kernel import search
+    from planner.route.kernel import search
 
     tb = _kernel_tables(model, profile)
     gy = 2 * maze.height + 1
@@ -985,7 +982,7 @@ def _kernel_moves(model: TimingModel, profile: Profile
 
 def _kernel_move(model: TimingModel, tb: _KernelTables, code: int, src: int, dst: int, diag: int
                  ) -> tuple[Command, float]:
-    from planner.kernel import OPS
+    from planner.route.kernel import OPS
 
     op, low = OPS[code >> 10], code & 1023
     u, v = tb.layers[src][1], tb.layers[dst][1]

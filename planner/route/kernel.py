@@ -1,13 +1,13 @@
 """The fastest planner's search, compiled: Dijkstra over the implicit state graph.
 
-The graph of :mod:`planner.fastest` (states: speed layer x lattice point x heading; edges:
+The graph of :mod:`planner.route.fastest` (states: speed layer x lattice point x heading; edges:
 one command each) is never built here: each popped state generates its commands from
 maze-independent tables (turn walks per start class and heading, every weight per layer),
 checks the lattice points they cross and relaxes their end states; the search stops at the
 first goal state popped. Compiled with numba, ``cache=True``: the machine code is kept on
 disk beside this file (or in numba's user cache where that is read-only), so only the very
 first run on an install compiles (``scripts/venv.sh`` does that run); ``import planner``
-never imports numba, :func:`planner.fastest.plan_fastest` does on its first call.
+never imports numba, :func:`planner.route.fastest.plan_fastest` does on its first call.
 
 State id: ``layer * (gx * gy * 8) + (x * gy + y) * 8 + heading``. The move that reached
 state s is ``code[s] = op_index * 1024 + count`` (``op_index`` into :data:`OPS`).

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 from planner.commands import Command, Op, forward, merge_straights
 from planner.errors import InvalidMazeError
@@ -64,3 +65,15 @@ class Route:
                 program.append(Command(_PIVOT_FOR_QUARTERS[quarters]))
             program.append(forward(1))
         return merge_straights(program)
+
+
+def route_of(points: Sequence[tuple[int, int]], start_heading: Heading) -> Route:
+    """The cells whose centres a lattice walk passes, in order (a diagonal passes the cells
+    between its wall midpoints)."""
+    cells: list[Cell] = []
+    for x, y in points:
+        if x % 2 == 1 and y % 2 == 1:
+            cell = ((x - 1) // 2, (y - 1) // 2)
+            if not cells or cells[-1] != cell:
+                cells.append(cell)
+    return Route(tuple(cells), start_heading)

@@ -20,7 +20,7 @@ import numpy as np
 from planner.errors import InvalidMazeError, NoRouteError
 from planner.maze import Cell, Heading, Maze, WallState
 from planner.words import cell_text, cells_text
-from planner.route import Route
+from planner.route.model import Route
 
 StepCost = Callable[[Cell, Heading], float]
 """The cost of leaving ``cell`` towards ``heading`` (into the neighbouring cell)."""
@@ -135,16 +135,3 @@ def dijkstra(maze: Maze, step_cost: StepCost | np.ndarray | None = None, *,
     ``step_cost[y, x, heading]`` for an array) and each quarter turn ``turn_cost``; fewer
     turns break ties. Costs must be finite and non-negative."""
     return _search(maze, step_cost, turn_cost)
-
-
-def reachable_cells(maze: Maze) -> frozenset[Cell]:
-    """Every cell reachable from the start through known-open walls."""
-    seen = {maze.start}
-    frontier = [maze.start]
-    while frontier:
-        cell = frontier.pop()
-        for _, nxt in maze.open_moves(cell):
-            if nxt not in seen:
-                seen.add(nxt)
-                frontier.append(nxt)
-    return frozenset(seen)

@@ -1,4 +1,4 @@
-"""Calibration: fit a TimingModel's parameters to measured telemetry (``planner.telemetry``).
+"""Calibration: fit a TimingModel's parameters to measured telemetry (``planner.timing.telemetry``).
 
 The *model form* fitted is the planner's :mod:`planner.timing` model plus three context
 effects the planner's model has no slot for (:class:`ContextEffects`):
@@ -10,7 +10,7 @@ effects the planner's model has no slot for (:class:`ContextEffects`):
   run started (battery sag), so the other parameters are those of a fresh battery.
 
 Per command, in its context (entry speed ``u`` = exit speed of the command before, as
-``planner.fastest.time_program`` runs a program)::
+``planner.timing.program.time_program`` runs a program)::
 
     straight  t = straight_time(n * segment, u, w, accel, min(cruise, top)) + overhead_s
               (a straight too short to reach ``w`` from ``u`` ramps as far as it can: w = u)
@@ -41,7 +41,7 @@ whole route (``source`` ``route``: ``command`` holds the route's program text, `
 its total time; see ``timing_data/README.md``). Consecutive command rows of one file form a
 run; a run restarts where the index stops increasing.
 
-``import planner.calibrate`` is light: numpy and scipy load inside :func:`calibrate`.
+``import planner.timing.calibrate`` is light: numpy and scipy load inside :func:`calibrate`.
 """
 
 from __future__ import annotations
@@ -52,10 +52,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
-from planner.commands import Command, Op, ProgramSyntaxError, parse_program
+from planner.commands import TURN_KINDS, Command, Op, ProgramSyntaxError, parse_program, turn_kind
 from planner.errors import PlannerError
-from planner.telemetry import SCHEMA_VERSION, TelemetryFormatError, TelemetryRow, read_telemetry
-from planner.timing import TURN_KINDS, Straight, TimingModel, Turn, turn_kind
+from planner.timing.telemetry import SCHEMA_VERSION, TelemetryFormatError, TelemetryRow, read_telemetry
+from planner.timing.model import Straight, TimingModel, Turn
 
 if TYPE_CHECKING:
     import numpy as np

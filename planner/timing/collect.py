@@ -2,7 +2,7 @@
 
 :func:`collection_program` builds, for an open area (a maze without inner walls, or any maze
 with room), a single program made of *trials*, each exciting some parameters of the timing
-model form (``planner.calibrate``):
+model form (``planner.timing.calibrate``):
 
 * straights of 1 to ``max_cells`` cells at each cruise speed (the model's ``speeds``, its top
   speed, and 60% of it, so acceleration and per-command overhead separate), from rest to rest;
@@ -14,7 +14,7 @@ model form (``planner.calibrate``):
 
 The trials are shuffled (seeded), then chained: each is placed from the pose the previous one
 left, turned by a pivot or first moved by a short straight where it would leave the area;
-every placement is walked through the maze lattice (``planner.fastest.command_steps``) so the
+every placement is walked through the maze lattice (``planner.maze.lattice.command_steps``) so the
 program never meets a wall. The program starts with ``STOP`` (a board that starts a command
 before the next one has arrived still times it right) and ends with ``STOP``.
 """
@@ -26,9 +26,9 @@ from typing import Iterable, Sequence
 
 from planner.commands import Command, Op
 from planner.errors import PlannerError
-from planner.fastest import command_steps, lattice_open, start_pose
+from planner.maze.lattice import command_steps, lattice_open, start_pose
 from planner.maze import Maze
-from planner.timing import TimingModel
+from planner.timing.model import TimingModel
 
 ORTHOGONAL_ENTRY = ("FS90", "F90", "F180", "F45", "F135")
 _OPS = {("FS90", "L"): Op.SEARCH90_LEFT, ("FS90", "R"): Op.SEARCH90_RIGHT,

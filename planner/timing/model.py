@@ -24,7 +24,7 @@ The model, every part a named number that calibration can fit:
 * a run starts at ``start_speed`` and ends at no more than ``end_speed`` (0 = at rest; the
   kerikun cost model starts and ends its straights at the turn speed).
 
-Units: metres, seconds, m/s, m/s^2. Presets live in ``planner/timing_presets/*.toml``.
+Units: metres, seconds, m/s, m/s^2. Presets live in ``planner/timing/presets/*.toml``.
 """
 
 from __future__ import annotations
@@ -38,29 +38,11 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
-from planner.commands import Command, Op
+from planner.commands import TURN_KINDS, Command, Op, turn_kind
 from planner.errors import TimingModelError
 
-PRESET_DIR = Path(__file__).with_name("timing_presets")
+PRESET_DIR = Path(__file__).with_name("presets")
 FORMAT_VERSION = 1
-
-TURN_KINDS = ("FS90", "F90", "F180", "F45", "F135", "FV90")
-"""The smooth turn kinds, each covering its left and right Op."""
-
-_KIND_OF_OP = {
-    Op.SEARCH90_LEFT: "FS90", Op.SEARCH90_RIGHT: "FS90",
-    Op.TURN90_LEFT: "F90", Op.TURN90_RIGHT: "F90",
-    Op.TURN180_LEFT: "F180", Op.TURN180_RIGHT: "F180",
-    Op.TURN45_LEFT: "F45", Op.TURN45_RIGHT: "F45",
-    Op.TURN135_LEFT: "F135", Op.TURN135_RIGHT: "F135",
-    Op.V90_LEFT: "FV90", Op.V90_RIGHT: "FV90",
-}
-
-
-def turn_kind(op: Op) -> str | None:
-    """The smooth turn kind of ``op`` ("F90", ...), ``None`` for straights, pivots, STOP."""
-    return _KIND_OF_OP.get(op)
-
 
 @dataclass(frozen=True)
 class Straight:

@@ -14,6 +14,10 @@ from planner.commands import Op
 from planner.errors import PlannerError
 
 
+DEFAULT_PROFILE = "pivot"
+"""The profile every command uses when none is named: the seed robot's pivot turns."""
+
+
 class UnknownProfileError(PlannerError, ValueError):
     """A profile name that is not one of :data:`PROFILES`."""
 

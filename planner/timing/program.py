@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 from planner.commands import Command, Op
-from planner.timing import MotionContext, TimingModel, duration
+from planner.timing.model import MotionContext, TimingModel, duration
 
 __all__ = ["ProgramTiming", "time_program"]
 

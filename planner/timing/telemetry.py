@@ -48,7 +48,7 @@ profile             str     the command profile of the program
 received_at         float   host wall clock (Unix seconds) when the row arrived
 ==================  ======  ================================================================
 
-Pose columns are the planner's lattice (see ``planner/fastest.py``): the pose the board reported
+Pose columns are the planner's lattice (see ``planner/maze/lattice.py``): the pose the board reported
 in its telemetry (protocol ``x``, ``y``, ``heading``, the same lattice), or, from a board that
 reports none, traced by the host from the program and the maze when it knows the maze, else
 empty. ``crashed`` is the telemetry's CRASHED flag. (Files written before the board reported
@@ -71,7 +71,7 @@ SCHEMA_VERSION = 1
 
 #: The comment line at the top of every file written: what each column's numbers are in.
 UNITS_LINE = (
-    f"# micromouse telemetry schema {SCHEMA_VERSION} (planner/telemetry.py); units: "
+    f"# micromouse telemetry schema {SCHEMA_VERSION} (planner/timing/telemetry.py); units: "
     "x, y half-cells (cell centre = 2*cell+1, 0 = the west/south outer wall); "
     "heading 45-degree steps clockwise (0 N, 2 E, 4 S, 6 W); "
     "entry_speed, exit_speed m/s; predicted_s, measured_s seconds; start_tick_ms milliseconds "

@@ -23,7 +23,7 @@ import pytest
 from firmware_bridge.emulator import Emulator, EmulatorConfig, load_truth
 from firmware_bridge.links import open_link
 from firmware_bridge.links.serve import EmulatorServer, PtyEndpoint, TcpEndpoint
-from planner.formats import load_maze
+from planner.maze.formats import load_maze
 
 ROOT = Path(__file__).resolve().parents[2]
 MAZE = Path(os.environ.get("MICROMOUSE_TEST_MAZE", ROOT / "mazes" / "headline.txt"))

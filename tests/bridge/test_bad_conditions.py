@@ -16,7 +16,7 @@ from firmware_bridge.links.serve import PtyEndpoint
 from firmware_bridge.session import Session
 from micromouse.cli import main
 from planner.commands import parse_program
-from planner.formats import load_maze
+from planner.maze.formats import load_maze
 
 from .conftest import MAZE
 

@@ -12,8 +12,8 @@ from firmware_bridge.links import open_link
 from firmware_bridge.session import Session
 from micromouse.cli import main
 from planner.explore import ExploreConfig, FloodFill, Sensors, begin, explore, initial_knowledge
-from planner.formats import save_maze
-from planner.generate import generate
+from planner.maze.formats import save_maze
+from planner.maze.generate import generate
 from planner.maze import Heading, WallState
 from planner.timing import load_timing
 

@@ -10,9 +10,9 @@ from export.program import Program, compile_program
 from firmware_bridge.errors import BadResumeFile, Crashed, ProgramTooLarge, RunFailedError
 from firmware_bridge.recorder import TelemetryRecorder
 from firmware_bridge.session import ResumeState, Session
-from planner.formats import load_maze
+from planner.maze.formats import load_maze
 from planner.plan import plan
-from planner.telemetry import read_telemetry
+from planner.timing.telemetry import read_telemetry
 from planner.timing import load_timing
 
 

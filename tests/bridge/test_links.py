@@ -20,7 +20,7 @@ from firmware_bridge.links.emu import EmuLink, parse_emu_url
 from firmware_bridge.links.serial_port import SerialLink
 from firmware_bridge.recorder import TelemetryRecorder
 from firmware_bridge.session import Session
-from planner.telemetry import read_telemetry
+from planner.timing.telemetry import read_telemetry
 
 from .conftest import MAZE, ROOT
 

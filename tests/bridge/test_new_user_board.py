@@ -108,7 +108,7 @@ def test_a_bad_port_is_one_line_and_json(capsys, command, port, words):
 
 def _program_file(tmp_path, text="F1 R L", name="p.prog"):
     from export.program import Program, ProgramFile, maze_digest, save_program_file
-    from planner.formats import load_maze
+    from planner.maze.formats import load_maze
 
     path = tmp_path / name
     save_program_file(path, ProgramFile(Program.from_text(text), str(MAZE), maze_digest(load_maze(MAZE))))
@@ -329,8 +329,8 @@ def test_ctrl_c_before_the_board_answers(capsys, tmp_path, monkeypatch):
 # ---- 4. the telemetry CSV names its units -----------------------------------------------------
 
 def test_the_telemetry_csv_names_the_unit_of_every_number(capsys, tmp_path):
-    import planner.telemetry as telemetry
-    from planner.telemetry import COLUMNS, UNITS_LINE, read_telemetry
+    import planner.timing.telemetry as telemetry
+    from planner.timing.telemetry import COLUMNS, UNITS_LINE, read_telemetry
 
     program = _program_file(tmp_path, "F1 R L")
     assert main(["stream", str(program), "--port", EMU, "--telemetry-dir", str(tmp_path), "--run-id", "r1"]) == 0
@@ -350,7 +350,7 @@ def test_the_telemetry_csv_names_the_unit_of_every_number(capsys, tmp_path):
 def test_old_and_new_telemetry_files_both_read_and_calibrate(capsys, tmp_path):
     import io
 
-    from planner.telemetry import (TelemetryFormatError, TelemetryRow, TelemetryWriter, dumps_telemetry,
+    from planner.timing.telemetry import (TelemetryFormatError, TelemetryRow, TelemetryWriter, dumps_telemetry,
                                    iter_telemetry, read_telemetry)
 
     row = TelemetryRow(run_id="r", robot="bot", source="stream", index=0, opcode="0x01", command="F1",

@@ -11,8 +11,8 @@ from firmware_bridge.links import open_link
 from firmware_bridge.links.serve import EmulatorServer, TcpEndpoint
 from firmware_bridge.session import RESUME_FILE, Session
 from micromouse.cli import main
-from planner.formats import load_maze
-from planner.telemetry import read_telemetry
+from planner.maze.formats import load_maze
+from planner.timing.telemetry import read_telemetry
 
 from .conftest import MAZE, _emulator
 

@@ -5,8 +5,8 @@ import json
 from export.program import ProgramFile, compile_program, maze_digest, save_program_file
 from micromouse.cli import main
 from planner.commands import parse_program
-from planner.formats import load_maze
-from planner.telemetry import read_telemetry
+from planner.maze.formats import load_maze
+from planner.timing.telemetry import read_telemetry
 
 from csim_support import StandIn
 

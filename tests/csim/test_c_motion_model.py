@@ -1,13 +1,13 @@
-"""The stand-in's maze walk (standin.c) agrees with the planner's lattice (planner.lattice):
+"""The stand-in's maze walk (standin.c) agrees with the planner's lattice (planner.maze.lattice):
 fastest smooth and diagonal programs on generated mazes use every kind of turn and diagonal;
 the stand-in runs them without a crash through the same poses, command by command."""
 
 from export.program import compile_program
 from firmware_bridge.links import open_link
 from firmware_bridge.session import Session
-from planner.formats import save_maze
-from planner.generate import generate
-from planner.lattice import command_steps, start_pose
+from planner.maze.formats import save_maze
+from planner.maze.generate import generate
+from planner.maze.lattice import command_steps, start_pose
 from planner.plan import plan
 
 from csim_support import StandIn

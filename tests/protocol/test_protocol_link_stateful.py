@@ -8,11 +8,10 @@ keeps the ring from overflowing. The seq width is a parameter: 3 and 4 bits reac
 from hypothesis import event, settings, strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule
 
-from protocol.channel import Wire
+from protocol.channel import Wire, split_frames
 from protocol.definitions import ERROR_CODES
 from protocol.link import HostLink, LinkConfig, McuConfig, McuLink
 from protocol.opcodes import Motion, encode_motion
-from protocol.channel import split_frames
 from protocol_hyp import examples
 
 MOTIONS = [Motion("F", 1), Motion("F", 5), Motion("L"), Motion("R"), Motion("FS90L"),

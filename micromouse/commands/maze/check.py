@@ -20,10 +20,10 @@ from typing import TYPE_CHECKING
 
 from micromouse.exit_codes import EXIT_OK, EXIT_PROBLEMS, EXIT_USER_ERROR
 from planner.words import cell_text, cells_text, plural
-from planner.problems import CODES
+from planner.maze.problems import CODES
 
 if TYPE_CHECKING:
-    from planner.check import CheckReport
+    from planner.maze.check import CheckReport
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -67,7 +67,7 @@ def describe(report: CheckReport, allowed: frozenset[str] = frozenset()) -> list
 
 def run(args: argparse.Namespace) -> int:
     from micromouse.output import print_json, progress
-    from planner.check import CheckReport, check_file
+    from planner.maze.check import CheckReport, check_file
     from planner.errors import PlannerError
 
     reports: list[CheckReport] = []

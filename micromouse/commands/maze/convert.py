@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
 
     from micromouse.inputs import read_maze
     from micromouse.output import output_path, print_json
-    from planner.formats import SUFFIX_FORMATS, MazeWriteError, save_maze
+    from planner.maze.formats import SUFFIX_FORMATS, MazeWriteError, save_maze
 
     out = args.output
     fmt = args.format or SUFFIX_FORMATS.get(Path(out).suffix.lower())

@@ -15,7 +15,7 @@ import sys
 
 from micromouse.options import add_number_argument, integer, number, plain
 
-KINDS = ("perfect", "braid", "partial-braid", "labyrinth")   # planner.generate.MAZE_KINDS
+KINDS = ("perfect", "braid", "partial-braid", "labyrinth")   # planner.maze.generate.MAZE_KINDS
 FORMATS = ("text", "maz", "num")
 
 
@@ -58,13 +58,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from micromouse.output import output_path
-    from planner.formats import dump_maze, save_maze
-    from planner.generate import dead_ends, generate
+    from planner.maze.formats import dump_maze, save_maze
+    from planner.maze.generate import dead_ends, generate
 
     if args.output is not None:
         from pathlib import Path
 
-        from planner.formats import SUFFIX_FORMATS, MazeWriteError
+        from planner.maze.formats import SUFFIX_FORMATS, MazeWriteError
 
         suffix = Path(args.output).suffix.lower()
         if args.format is None and suffix not in SUFFIX_FORMATS:

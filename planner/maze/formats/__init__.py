@@ -27,13 +27,12 @@ from pathlib import Path
 
 from planner.errors import MazeFileError, MazeFormatError
 from planner.files import write_atomically
-from planner.formats.common import FORMATS, MazeWriteError
-from planner.formats.maz import SIZES as MAZ_SIZES
-from planner.formats.maz import dump_maz, parse_maz
-from planner.formats.num import dump_num, parse_num
-from planner.formats.text import POSTS, dump_text, parse_text
-from planner.maze import Maze
-from planner.problems import Problem
+from planner.maze.formats.common import FORMATS, MazeWriteError
+from planner.maze.formats.maz import SIZES as MAZ_SIZES, dump_maz, parse_maz
+from planner.maze.formats.num import dump_num, parse_num
+from planner.maze.formats.text import POSTS, dump_text, parse_text
+from planner.maze.model import Maze
+from planner.maze.problems import Problem
 
 __all__ = ["FORMATS", "MAX_FILE_BYTES", "MazeWriteError", "ParsedMaze", "SUFFIX_FORMATS",
            "dump_maze", "find_maze_files", "load_maze", "parse_maze", "read_maze_file", "save_maze",

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 from planner.errors import MazeFormatError
-from planner.formats.common import MazeWriteError
-from planner.formats.sides import sides_from_maze, walls_from_sides
-from planner.maze import Maze
+from planner.maze.formats.common import MazeWriteError
+from planner.maze.formats.sides import sides_from_maze, walls_from_sides
+from planner.maze.model import Maze
 from planner.words import cell_text
-from planner.problems import Problem
+from planner.maze.problems import Problem
 
 SIZES = {256: 16, 1024: 32}
 _BITS = np.array([0x01, 0x02, 0x04, 0x08], np.uint8)  # N, E, S, W: Heading order

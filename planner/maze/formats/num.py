@@ -12,11 +12,11 @@ import re
 import numpy as np
 
 from planner.errors import MazeFormatError
-from planner.formats.common import MazeWriteError
-from planner.formats.sides import sides_from_maze, walls_from_sides
-from planner.maze import MAX_SIZE, Cell, Maze
+from planner.maze.formats.common import MazeWriteError
+from planner.maze.formats.sides import sides_from_maze, walls_from_sides
+from planner.maze.model import MAX_SIZE, Cell, Maze
 from planner.words import cell_text
-from planner.problems import Problem
+from planner.maze.problems import Problem
 
 _TOKEN = re.compile(r"\S+")
 

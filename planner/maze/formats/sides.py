@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.maze import Cell, Heading, Maze, WallState
+from planner.maze.model import Cell, Heading, Maze, WallState
 from planner.words import cell_text
-from planner.problems import WALL_DISAGREEMENT, Problem
+from planner.maze.problems import WALL_DISAGREEMENT, Problem
 
 # sides[x, y, heading] is 1 where cell (x, y) says it has a wall on that side.
 Sides = np.ndarray

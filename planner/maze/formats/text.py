@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from planner.errors import InvalidMazeError, MazeFormatError
-from planner.formats.common import MazeWriteError
-from planner.maze import MAX_SIZE, Cell, Maze, WallState, classic_goals
+from planner.maze.formats.common import MazeWriteError
+from planner.maze.model import MAX_SIZE, Cell, Maze, WallState, classic_goals
 from planner.words import cell_text
 
 POSTS = "o+"
