@@ -1,6 +1,6 @@
 """A bounded coverage-guided fuzz run (libFuzzer, clang) of the C decoder and message handler,
-from the corpus kept in firmware_bridge/c/fuzz_corpus: no crash, no sanitizer report, no broken
-invariant (fuzz.c checks them after every operation, and that every byte sent decodes)."""
+from the corpus kept in firmware_bridge/c/tools/fuzz/corpus: no crash, no sanitizer report, no broken
+invariant (tools/fuzz/fuzz.c checks them after every operation, and that every byte sent decodes)."""
 
 import re
 

@@ -1,4 +1,4 @@
-"""The stand-in's maze walk (standin.c) agrees with the planner's lattice (planner.lattice):
+"""The stand-in's maze walk (firmware_bridge/c/standin/standin.c) agrees with the planner's lattice (planner.lattice):
 fastest smooth and diagonal programs on generated mazes use every kind of turn and diagonal;
 the stand-in runs them without a crash through the same poses, command by command."""
 

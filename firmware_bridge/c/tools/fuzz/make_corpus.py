@@ -1,13 +1,15 @@
-"""Seeds for the fuzz target (fuzz_corpus/), from the shared vectors' scenarios: each scenario's
-host bytes as raw UART chunks with clock steps between them, and the same exchanges as
-well-formed-frame operations (see fuzz.c). Run: python firmware_bridge/c/make_corpus.py"""
+"""Seeds for the fuzz target (corpus/ beside this file), from the shared vectors' scenarios:
+each scenario's host bytes as raw UART chunks with clock steps between them, and the same
+exchanges as well-formed-frame operations (see fuzz.c).
+Run from the repository: python firmware_bridge/c/tools/fuzz/make_corpus.py"""
 
 import hashlib
 import json
 from pathlib import Path
 
 HERE = Path(__file__).parent
-VECTORS = HERE.parents[1] / "protocol" / "vectors" / "vectors.jsonl"
+ROOT = HERE.parents[3]                                 # the repository, above firmware_bridge/c/tools/fuzz
+VECTORS = ROOT / "protocol" / "vectors" / "vectors.jsonl"
 
 
 def ops_raw(host: bytes) -> bytes:
@@ -92,7 +94,7 @@ def main() -> None:
             seeds[f"decode {v['name']}"] = bytearray(ops_raw(bytes.fromhex(v["wire"])))
     seeds["long run"] = bytearray(long_run_seed())
     seeds["crash"] = bytearray(crash_seed())
-    out = HERE / "fuzz_corpus"
+    out = HERE / "corpus"
     out.mkdir(exist_ok=True)
     for old in out.iterdir():                           # seeds of older vectors go
         old.unlink()

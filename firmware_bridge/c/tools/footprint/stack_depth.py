@@ -1,7 +1,8 @@
 """Worst-case stack depth of the C library's entry points, from GCC's call graph
 (-fcallgraph-info=su: one .ci file per object, each function's static frame and its calls).
 Indirect calls (the port's callbacks) are listed, not followed: add the deepest callback.
-Usage: python3 stack_depth.py BUILD_DIR [ROOT ...]  (default roots: mm_poll mm_rx_isr mm_init)"""
+Usage: python3 tools/footprint/stack_depth.py BUILD_DIR [ROOT ...]  (default roots: mm_poll mm_rx_isr
+mm_init); `make arm` runs it on build/arm."""
 
 import re
 import sys
