@@ -1,4 +1,4 @@
-"""The C stand-in firmware (firmware_bridge/c) for tests: built once per configuration and
+"""The C stand-in firmware (firmware_bridge/c/standin) for tests: built once per configuration and
 session, started on a pty or on stdin/stdout, and a view of its log shaped like the Python
 emulator's (``executed_log``, ``crashes``, ``at_goal()``, ``mcu.program_crc``) so the bridge's
 integration suite checks the same facts against both."""
@@ -37,10 +37,11 @@ def require(tool: str) -> str:
 
 
 def make(target: str, *, config: str = "", build: str = "build", timeout: float = 240.0,
-         variables: tuple[str, ...] = ()) -> str:
-    """Run ``make TARGET`` in firmware_bridge/c; returns its stdout and stderr (fails the test on error)."""
+         variables: tuple[str, ...] = (), folder: Path = C_DIR) -> str:
+    """Run ``make TARGET`` in firmware_bridge/c (or ``folder``, a copy of it); returns its stdout
+    and stderr (fails the test on error)."""
     require("make")
-    done = subprocess.run(["make", "-s", f"BUILD={build}", f"CONFIG={config}", *variables, target], cwd=C_DIR,
+    done = subprocess.run(["make", "-s", f"BUILD={build}", f"CONFIG={config}", *variables, target], cwd=folder,
                           capture_output=True, text=True, timeout=timeout)
     if done.returncode != 0:
         pytest.fail(f"make {target} failed:\n{done.stdout}\n{done.stderr}")
