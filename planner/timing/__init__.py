@@ -6,7 +6,8 @@
 * :mod:`~planner.timing.program`: the time of a whole program (what every planner reports);
 * :mod:`~planner.timing.telemetry`: the CSV schema of a run's measured command times;
 * :mod:`~planner.timing.collect`: the calibration run plan, every primitive in one program;
-* :mod:`~planner.timing.calibrate`: the fit of a model to telemetry, its diagnosis and report.
+* :mod:`~planner.timing.calibrate`: the fit of a model to telemetry, its diagnosis and report
+  (a package: runs, form, fit, diagnose, report).
 
 Knows the maze (the collection plan walks its lattice), never a planner, RL or exploration.
 The names below are the model's, so ``from planner.timing import TimingModel`` reads as before.

@@ -2,7 +2,7 @@
 
 :func:`collection_program` builds, for an open area (a maze without inner walls, or any maze
 with room), a single program made of *trials*, each exciting some parameters of the timing
-model form (``planner.timing.calibrate``):
+model form (``planner.timing.calibrate.form``):
 
 * straights of 1 to ``max_cells`` cells at each cruise speed (the model's ``speeds``, its top
   speed, and 60% of it, so acceleration and per-command overhead separate), from rest to rest;
