@@ -303,3 +303,23 @@ def test_collect_refuses_an_area_without_room_and_a_port_without_collect(
     assert "no room for" in json.loads(capsys.readouterr().out)["error"]
     assert main(["calibrate", str(STUART), "--port", port, "--json"]) == 2
     assert "--port is for --collect" in json.loads(capsys.readouterr().out)["error"]
+
+
+CALIBRATE_MODULES = ("runs", "form", "fit", "diagnose", "report")
+"""planner/timing/calibrate/'s modules, lowest first: each imports only those before it."""
+
+
+def test_calibration_modules_import_only_those_before_them() -> None:
+    from test_import_graph import import_graph
+
+    package = "planner.timing.calibrate"
+    graph = import_graph(packages=("planner",))
+    found = sorted(m.removeprefix(package + ".") for m in graph if m.startswith(package + "."))
+    assert found == sorted(CALIBRATE_MODULES)
+    bad = []
+    for rank, name in enumerate(CALIBRATE_MODULES):
+        for target in sorted(graph[f"{package}.{name}"]):
+            inside = target.removeprefix(package + ".")
+            if target == package or (inside in CALIBRATE_MODULES and CALIBRATE_MODULES.index(inside) >= rank):
+                bad.append(f"{name} imports {inside}")
+    assert not bad, " < ".join(CALIBRATE_MODULES) + ":\n" + "\n".join(bad)
