@@ -6,7 +6,9 @@ the median and max over the corpus's 16x16 and 32x32 mazes. Not a timed test: ru
 hand on a quiet machine.
 
     .venv/bin/python bench/bench_plan.py [--timing kerikun-halfsize] [--repeats 5] [--json]
-        [--baseline REV|scipy] [--clock wall|cpu]
+        [--baseline REV|scipy] [--clock wall|cpu] [--limit N]
+
+``--limit N`` times only the first N corpus mazes of each size (a quick before/after look).
 
 ``--baseline`` times an older planner in the same run, beside the new one: ``scipy`` is this
 tree's numpy-graph-and-scipy search (``MICROMOUSE_PLANNER=scipy``), anything else a git
@@ -89,11 +91,14 @@ def time_plan(maze, model, profile, repeats, clock=time.perf_counter):
     return statistics.median(runs)
 
 
-def measure(timing: str, repeats: int, clock_name: str) -> dict:
-    """Median and max over the corpus mazes of each profile and size (ms)."""
+def measure(timing: str, repeats: int, clock_name: str, limit: int | None = None) -> dict:
+    """Median and max over the corpus mazes of each profile and size (ms); the first
+    ``limit`` mazes of each size only, when given."""
     model = load_timing(timing)
     clock = time.process_time if clock_name == "cpu" else time.perf_counter
     mazes = list(corpus_mazes())
+    if limit is not None:
+        mazes = [m for size in ((16, 16), (32, 32)) for m in [m for m in mazes if m[1].size == size][:limit]]
     results = {}
     for profile in PROFILES:
         for size in ((16, 16), (32, 32)):
@@ -106,10 +111,13 @@ def measure(timing: str, repeats: int, clock_name: str) -> dict:
     return results
 
 
-def measure_baseline(baseline: str, timing: str, repeats: int, clock_name: str) -> dict:
+def measure_baseline(baseline: str, timing: str, repeats: int, clock_name: str,
+                     limit: int | None = None) -> dict:
     """:func:`measure` for the baseline planner, in a subprocess (see the module doc)."""
     command = [sys.executable, str(Path(__file__).resolve()), "--measure-only", "--timing", timing,
                "--repeats", str(repeats), "--clock", clock_name]
+    if limit is not None:
+        command += ["--limit", str(limit)]
     env = dict(os.environ)
     if baseline == "scipy":
         env["MICROMOUSE_PLANNER"] = "scipy"
@@ -192,6 +200,7 @@ def main() -> int:
     parser.add_argument("--baseline", metavar="REV",
                         help="also time this planner: 'scipy' or a git revision (see above)")
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall")
+    parser.add_argument("--limit", type=int, help="time only the first N corpus mazes of each size")
     parser.add_argument("--measure-only", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--planner-root", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -199,12 +208,12 @@ def main() -> int:
         print(f"corpus not found at {CORPUS}", file=sys.stderr)
         return 2
     if args.measure_only:
-        print(json.dumps(measure(args.timing, args.repeats, args.clock)))
+        print(json.dumps(measure(args.timing, args.repeats, args.clock, args.limit)))
         return 0
     model = load_timing(args.timing)
-    old = (measure_baseline(args.baseline, args.timing, args.repeats, args.clock)
+    old = (measure_baseline(args.baseline, args.timing, args.repeats, args.clock, args.limit)
            if args.baseline else None)
-    results = measure(args.timing, args.repeats, args.clock)
+    results = measure(args.timing, args.repeats, args.clock, args.limit)
     rows = parity_rows() if KERIKUN.is_dir() else []
     if rows:
         columns = list(rows[0])
