@@ -515,8 +515,7 @@ def test_turns_of_a_diagonal_route_are_its_turning_commands():
 def _scipy_plan(maze, model, profile):
     from planner.route import fastest
 
-    profile = get_profile(profile)
-    return fastest._build_graph(maze.known(), model, profile).solve()
+    return fastest._plan(maze, model, get_profile(profile), compiled=False)
 
 
 @pytest.mark.parametrize("preset", PRESETS)

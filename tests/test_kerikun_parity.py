@@ -247,7 +247,7 @@ def test_compiled_and_scipy_searches_agree_on_every_kerikun_maze(kerikun_dir, pr
     for path in sorted(kerikun_dir.glob("*.maze")):
         maze = load_maze(path).known()
         try:
-            expected = fastest._build_graph(maze, model, get_profile(profile)).solve().time_s
+            expected = fastest._plan(maze, model, get_profile(profile), compiled=False).time_s
         except NoRouteError:
             expected = None
         try:

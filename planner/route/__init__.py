@@ -3,8 +3,11 @@
 * :mod:`~planner.route.model`: :class:`Route` (the cells visited, its pivot program);
 * :mod:`~planner.route.search`: BFS (fewest moves) and Dijkstra (per-cell, per-turn costs);
 * :mod:`~planner.route.fastest`: the exact fastest-time planner over the half-cell lattice
-  under a timing model and a profile;
-* :mod:`~planner.route.kernel`: the fastest planner's compiled search (numba);
+  under a timing model and a profile (its entry: the plan, the choice of search, the finish);
+* :mod:`~planner.route.fastest_kernel`: its compiled search (numba) and that search's tables;
+* :mod:`~planner.route.fastest_graph`: its graph search (numpy and scipy), the fallback and
+  the kernel's test oracle; :mod:`~planner.route.fastest_lattice` the lattice arrays it uses;
+* :mod:`~planner.route.fastest_states`: the state space (speed layers) both searches share;
 * :mod:`~planner.route.compare`: BFS run as fast as possible versus the fastest route;
 * :mod:`~planner.route.outcome`: what every planner reports (:class:`PlanOutcome`) and why
   there is no route, in the words every command uses.

@@ -1,13 +1,15 @@
-"""The fastest planner's search, compiled: Dijkstra over the implicit state graph.
+"""The fastest planner's compiled search and its tables: Dijkstra over the implicit state graph.
 
-The graph of :mod:`planner.route.fastest` (states: speed layer x lattice point x heading; edges:
-one command each) is never built here: each popped state generates its commands from
-maze-independent tables (turn walks per start class and heading, every weight per layer),
-checks the lattice points they cross and relaxes their end states; the search stops at the
-first goal state popped. Compiled with numba, ``cache=True``: the machine code is kept on
-disk beside this file (or in numba's user cache where that is read-only), so only the very
-first run on an install compiles (``scripts/venv.sh`` does that run); ``import planner``
-never imports numba, :func:`planner.route.fastest.plan_fastest` does on its first call.
+The state graph of :mod:`planner.route.fastest_states` (speed layer x lattice point x
+heading; edges: one command each) is never built here: each popped state generates its
+commands from maze-independent tables (:class:`KernelTables`: turn walks per start class and
+heading, every weight per layer, read from the timing model's
+:class:`~planner.timing.tables.MotionTables`), checks the lattice points they cross and
+relaxes their end states; the search stops at the first goal state popped. Compiled with
+numba, ``cache=True``: the machine code is kept on disk beside this file (or in numba's user
+cache where that is read-only), so only the very first run on an install compiles
+(``scripts/venv.sh`` does that run); ``import planner`` never imports numba,
+:func:`planner.route.fastest.plan_fastest` does on its first call.
 
 State id: ``layer * (gx * gy * 8) + (x * gy + y) * 8 + heading``. The move that reached
 state s is ``code[s] = op_index * 1024 + count`` (``op_index`` into :data:`OPS`).
@@ -15,10 +17,20 @@ state s is ``code[s] = op_index * 1024 + count`` (``op_index`` into :data:`OPS`)
 
 from __future__ import annotations
 
+from functools import lru_cache
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from planner.commands import Op
+from planner.commands import Command, Op
+from planner.errors import NoRouteError
+from planner.maze import Maze
+from planner.maze.lattice import command_steps, start_pose
+from planner.route.fastest_states import Found, speed_layers
+from planner.route.model import Route
+from planner.timing.tables import MotionTables
+from planner.words import cell_text, cells_text
 
 OPS = tuple(Op)
 """Op by index, as ``code`` stores it."""
@@ -322,3 +334,204 @@ def _path(best, start, time, pred, code, gx, gy, t_op, need, n_range, str_op):
                     cells[n_cells, 1] = cell_y
                     n_cells += 1
     return path, codes, time, cells[:n_cells]
+
+
+# --------------------------------------------------------------------------- its tables
+
+class KernelTables(NamedTuple):
+    """Everything :func:`search` needs that does not depend on the maze, for one (model,
+    profile): the speed layers, the turn walks and every command's weight from each layer
+    (the arguments of :func:`search` of the same names)."""
+
+    layers: tuple[tuple[int, float], ...]
+    start_layer: int
+    layer_terminal: np.ndarray
+    layer_start_only: np.ndarray
+    t_range: np.ndarray
+    t_op: np.ndarray
+    t_end: np.ndarray
+    n_range: np.ndarray
+    need: np.ndarray
+    turn_w: np.ndarray
+    turn_dst: np.ndarray
+    piv_op: np.ndarray
+    piv_turn: np.ndarray
+    piv_w: np.ndarray
+    rest: int
+    stop_w: np.ndarray
+    str_dst: np.ndarray
+    str_w: np.ndarray
+    str_op: np.ndarray
+    diagonal_straights: bool
+
+
+@lru_cache(maxsize=64)
+def kernel_tables(tables: MotionTables) -> KernelTables:
+    """The state graph of :mod:`planner.route.fastest_states` for one (model, profile) as
+    :func:`search`'s arrays, every weight read from ``tables``."""
+    op_index = {op: i for i, op in enumerate(OPS)}
+    layers = speed_layers(tables)
+    turn_w, turn_dst = _turn_weights(tables)
+    piv_w, stop_w = _rest_weights(tables)
+    str_dst, str_w = _straight_weights(tables)
+    pivots = tables.pivots
+    result = KernelTables(
+        layers.keys, layers.start, np.array(layers.terminal, np.uint8),
+        np.array(layers.start_only, np.uint8), *_turn_walks(tables.turns), turn_w, turn_dst,
+        np.array([op_index[op] for op in pivots], np.int64),
+        np.array([op.eighths % 8 for op in pivots], np.int64), piv_w, layers.rest, stop_w,
+        str_dst, str_w,
+        np.array([op_index[Op.FORWARD], op_index[Op.DIAGONAL], op_index[Op.STOP]], np.int64),
+        Op.DIAGONAL in tables.profile.ops)
+    for value in result:
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    return result
+
+
+@lru_cache(maxsize=64)
+def _turn_walks(turns: tuple[Op, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The turn walks per start class and heading, and the lattice points each must find
+    open: ``t_range``, ``t_op``, ``t_end``, ``n_range``, ``need`` (see :func:`search`)."""
+    op_index = {op: i for i, op in enumerate(OPS)}
+    t_range = np.zeros((24, 2), np.int64)
+    t_op: list[int] = []
+    t_end: list[tuple[int, int, int]] = []
+    n_range: list[tuple[int, int]] = []
+    need: list[tuple[int, int]] = []
+    for cls, (rx, ry) in enumerate(((1, 1), (2, 1), (1, 2))):
+        for d in range(8):
+            t_range[cls * 8 + d, 0] = len(t_op)
+            if (d % 2 == 0) == (cls == 0):
+                for op in sorted(turns, key=lambda o: o.value):
+                    walk = command_steps(Command(op), (rx, ry, d))
+                    if walk is None:
+                        continue
+                    first = len(need)
+                    x = y = 0
+                    for dx, dy in walk[0]:
+                        x, y = x + dx, y + dy
+                        need.append((x, y))
+                    t_op.append(op_index[op])
+                    t_end.append((x, y, walk[1]))
+                    n_range.append((first, len(need)))
+            t_range[cls * 8 + d, 1] = len(t_op)
+    return (t_range, np.array(t_op, np.int64), np.array(t_end, np.int64).reshape(-1, 3),
+            np.array(n_range, np.int64).reshape(-1, 2), np.array(need, np.int64).reshape(-1, 2))
+
+
+def _turn_weights(tables: MotionTables) -> tuple[np.ndarray, np.ndarray]:
+    """``turn_w[o, L, diag]`` and ``turn_dst[o, L]``: a smooth turn starts from any free
+    layer, or from the after-straight layer at its own speed, and enters the free layer
+    at its speed."""
+    layers = speed_layers(tables)
+    n_layers = len(layers.keys)
+    turn_w = np.full((len(OPS), n_layers, 2), np.inf)
+    turn_dst = np.zeros((len(OPS), n_layers), np.int64)
+    for op in tables.turns:
+        o, v_out = OPS.index(op), tables.exit_speed(op)
+        for li, (flag, s) in enumerate(layers.keys):
+            if tables.collapsed or flag == 0 or s == v_out:
+                u = s if flag == 0 else v_out
+                turn_dst[o, li] = 0 if tables.collapsed else layers.index[(0, v_out)]
+                for diag in (0, 1):
+                    turn_w[o, li, diag] = tables.move_time(op, u, bool(diag))
+    return turn_w, turn_dst
+
+
+def _rest_weights(tables: MotionTables) -> tuple[np.ndarray, np.ndarray]:
+    """``piv_w[i, L]`` (pivots from free layers and from rest after a straight) and
+    ``stop_w[L, diag]`` (STOP from a moving free layer); none where the layers collapse."""
+    layers = speed_layers(tables)
+    n_layers = len(layers.keys)
+    piv_w = np.full((len(tables.pivots), n_layers), np.inf)
+    stop_w = np.full((n_layers, 2), np.inf)
+    if not tables.collapsed:
+        for li, (flag, s) in enumerate(layers.keys):
+            if flag == 0 or s == 0.0:
+                for i, op in enumerate(tables.pivots):
+                    piv_w[i, li] = tables.move_time(op, s, False)
+            if flag == 0 and s > 0:
+                for diag in (0, 1):
+                    stop_w[li, diag] = tables.move_time(Op.STOP, s, bool(diag))
+    return piv_w, stop_w
+
+
+def _straight_weights(tables: MotionTables) -> tuple[np.ndarray, np.ndarray]:
+    """``str_dst[L, j]`` and ``str_w[L, j, diag, k]``: straights from each free layer into
+    each after-straight layer (into the one layer where they collapse)."""
+    layers = speed_layers(tables)
+    n_layers = len(layers.keys)
+    width = max(1, len(tables.straight_exits))
+    str_dst = np.full((n_layers, width), -1, np.int64)
+    str_w = np.full((n_layers, width, 2, tables.max_length + 1), np.inf)
+    for li, (flag, s) in enumerate(layers.keys):
+        if flag != 0:
+            continue
+        exits = ([(0, s)] if tables.collapsed
+                 else [(layers.index[(1, w)], w) for w in tables.straight_exits])
+        for j, (dst, w) in enumerate(exits):
+            str_dst[li, j] = dst
+            str_w[li, j] = tables.straight_times(s, w)
+    return str_dst, str_w
+
+
+# --------------------------------------------------------------------------- the solve
+
+def solve(maze: Maze, tables: MotionTables) -> Found:
+    """The best path of a known maze by :func:`search`: the program read off the moves that
+    reached each state of it, each timed with the number its edge weighed, and the cells
+    the kernel saw it pass."""
+    tb = kernel_tables(tables)
+    gy = 2 * maze.height + 1
+    per_layer = (2 * maze.width + 1) * gy * 8
+    goals = np.array([(2 * x + 1) * gy + 2 * y + 1 for x, y in maze.goals], np.int64)
+    sx, sy, sd = start_pose(maze)
+    start = tb.start_layer * per_layer + (sx * gy + sy) * 8 + sd
+    path, codes, planned, cells = search(
+        np.frombuffer(maze.horizontal, np.uint8), np.frombuffer(maze.vertical, np.uint8),
+        maze.width, maze.height, goals, start, tb.layer_terminal, tb.layer_start_only,
+        tb.t_range, tb.t_op, tb.t_end, tb.n_range, tb.need, tb.turn_w, tb.turn_dst, tb.piv_op,
+        tb.piv_turn, tb.piv_w, tb.rest, tb.stop_w, tb.str_dst, tb.str_w, tb.str_op,
+        tb.diagonal_straights)
+    if not len(path):
+        raise NoRouteError(f"no route from start {cell_text(maze.start)} to the goal {cells_text(maze.goals)} "
+                           f"with the {tables.profile.name} profile")
+    states = path.tolist()
+    moves = _moves(tables)
+    breakdown: list[tuple[Command, float]] = []
+    straights_in_a_row = was_straight = False
+    layer = states[0] // per_layer
+    for i, c in enumerate(codes.tolist()):
+        after = states[i + 1] // per_layer
+        key = (c, layer, after, states[i] & 1)
+        move = moves.get(key)
+        if move is None:
+            pair = _move(tables, tb, *key)
+            move = moves[key] = (pair, pair[0].op.is_straight)
+        breakdown.append(move[0])
+        if move[1]:
+            straights_in_a_row = straights_in_a_row or was_straight
+        was_straight = move[1]
+        layer = after
+    route = object.__new__(Route)  # the kernel's cells follow the lattice walk: neighbours
+    object.__setattr__(route, "cells", tuple(zip(*cells.T.tolist())))
+    object.__setattr__(route, "start_heading", maze.start_heading)
+    return Found(breakdown, straights_in_a_row, float(planned), route)
+
+
+@lru_cache(maxsize=64)
+def _moves(tables: MotionTables) -> dict[tuple[int, int, int, int], tuple[tuple[Command, float], bool]]:
+    """The (command, time) of a kernel move, and whether it is a straight, by (code, source
+    layer, target layer, diagonal start); filled as moves are met (a plain dict: the hot
+    path's lookup)."""
+    return {}
+
+
+def _move(tables: MotionTables, tb: KernelTables, code: int, src: int, dst: int, diag: int
+          ) -> tuple[Command, float]:
+    op, low = OPS[code >> 10], code & 1023
+    u, v = tb.layers[src][1], tb.layers[dst][1]
+    if op.is_straight:
+        return tables.straight(op, u, v, low)
+    return Command(op), tables.move_time(op, u, bool(diag))

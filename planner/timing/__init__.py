@@ -4,6 +4,8 @@
   command in its :class:`MotionContext`; presets in ``planner/timing/presets/*.toml``;
 * :mod:`~planner.timing.profiles`: which commands a mouse may use (pivot, smooth, diagonal);
 * :mod:`~planner.timing.program`: the time of a whole program (what every planner reports);
+* :mod:`~planner.timing.tables`: every duration a plan can need, in one call per model and
+  profile (the fastest planner's weights, the RL sim's action times);
 * :mod:`~planner.timing.telemetry`: the CSV schema of a run's measured command times;
 * :mod:`~planner.timing.collect`: the calibration run plan, every primitive in one program;
 * :mod:`~planner.timing.calibrate`: the fit of a model to telemetry, its diagnosis and report.
