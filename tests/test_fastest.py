@@ -543,3 +543,49 @@ def test_compiled_search_equals_the_scipy_graph(preset, profile, maze):
     points, _ = trace(plan.program, maze.known())
     from planner.route import route_of
     assert route_of(points, maze.start_heading) == plan.route
+
+
+# --------------------------------------------------------------------------- one visit to the timing model
+
+def _timing_visits(plan):
+    """The functions of planner/timing/ that ``plan()`` calls from outside planner/timing/."""
+    import sys
+    from pathlib import Path
+
+    import planner
+
+    root = str(Path(planner.__file__).resolve().parent)
+    timing = str(Path(root) / "timing")
+    visits = []
+
+    def hook(frame, event, arg):
+        if event != "call" or not frame.f_code.co_filename.startswith(timing):
+            return
+        back = frame.f_back
+        if back is None or not back.f_code.co_filename.startswith(timing):
+            visits.append(f"{Path(frame.f_code.co_filename).name}:{frame.f_code.co_name}")
+
+    old = sys.getprofile()
+    sys.setprofile(hook)
+    try:
+        plan()
+    finally:
+        sys.setprofile(old)
+    return visits
+
+
+@pytest.mark.parametrize("compiled", (True, False))
+def test_a_plan_asks_the_timing_model_once(compiled):
+    """Both searches weigh every edge with the timing model's tables, asked in one call (a
+    fresh model, so no table is cached), and read them without calling back into timing."""
+    from planner.route import fastest
+    from planner.timing import replace_params
+
+    if compiled and not fastest._use_kernel():
+        unavailable("the planner's compiled kernel is off (MICROMOUSE_PLANNER=scipy, or no writable numba cache)")
+    model = replace_params(load_timing("classic"), overhead_s=0.001 if compiled else 0.002)
+    from planner.maze.formats import load_maze
+
+    maze = load_maze(HEADLINE)
+    visits = _timing_visits(lambda: fastest._plan(maze, model, "diagonal", compiled=compiled))
+    assert visits == ["tables.py:motion_tables"]

@@ -394,3 +394,22 @@ def test_gae_stops_at_episode_ends_and_bootstraps_the_last_step():
     assert returns[1, 0] == 1.0
     assert returns[0, 0] == 1.0 + 0.5 * 1.0
     assert np.allclose(advantages, returns - values)
+
+
+def test_the_sim_times_actions_with_the_planner_s_tables():
+    """Each action's time is the pivot profile's timing-table number for that command (the
+    one plan_fastest weighs), and equal to its duration from rest to rest."""
+    from planner.rl.mazesets import randomised_models
+    from planner.timing import MotionContext, duration
+    from planner.timing.tables import motion_tables
+
+    actions = action_table(16)
+    for model in (CLASSIC, load_timing("kerikun-halfsize"), *randomised_models(CLASSIC, 0.3, 4, seed=1)):
+        times = action_times(actions, model)
+        assert times.tolist() == [duration(c, MotionContext(0.0, 0.0, None), model) for c in actions]
+        tables = motion_tables(model, "pivot")
+        for a, command in enumerate(actions):
+            if command.op == Op.FORWARD and tables.cruise[(0.0, 0.0)][0][command.count] is None:
+                assert times[a] == tables.straights[(0.0, 0.0)][0, command.count]
+            elif command.op != Op.FORWARD:
+                assert times[a] == tables.moves[(command.op, 0.0, False)]

@@ -150,3 +150,31 @@ def test_bad_models_are_typed_errors(tmp_path):
     directory.mkdir()
     with pytest.raises(TimingModelError):
         load_timing(str(directory))
+
+
+@pytest.mark.parametrize("preset", ("stuart", "kerikun-halfsize", "classic"))
+@pytest.mark.parametrize("profile", ("pivot", "smooth", "diagonal"))
+def test_motion_tables_hold_the_model_s_own_durations(preset, profile):
+    """Every number of the timing tables is try_duration of the command it names, in the
+    context it names; each straight asks for the fastest of the model's cruise speeds."""
+    from planner.timing import try_duration
+    from planner.timing.tables import motion_tables
+
+    model = load_timing(preset)
+    tables = motion_tables(model, profile, 24)
+    assert motion_tables(model, profile, 24) is tables  # asked once, cached
+    for (op, u, diagonal), t in tables.moves.items():
+        assert t == try_duration(Command(op), MotionContext(u, 0.0, None, diagonal), model)
+        assert tables.exit_speeds[op] == model.exit_speed(Command(op), u, 0.0)
+    assert {u for _, u, _ in tables.moves} == set(tables.speeds)
+    for (u, w), times in tables.straights.items():
+        assert u in tables.speeds and (w in tables.straight_exits or tables.collapsed)
+        for row, op in enumerate((Op.FORWARD, Op.DIAGONAL)):
+            if op not in tables.profile.ops:
+                assert all(math.isinf(t) for t in times[row])
+                continue
+            for k in range(1, 25):
+                context = MotionContext(u, w, None, op == Op.DIAGONAL)
+                asked = Command(op, k, tables.cruise[(u, w)][row][k])
+                best = min(try_duration(Command(op, k, v), context, model) for v in model.cruise_speeds(op))
+                assert times[row, k] == try_duration(asked, context, model) == best

@@ -4,7 +4,9 @@ commands under a TimingModel.
 The world is the planner's: a command runs from rest to rest (the pivot profile never
 carries speed into a pivot, and a straight exits at the entry speed of what follows, which
 under ``pivot`` is rest), so each command's time is ``planner.timing.duration`` of that
-command from rest, the same number :func:`planner.timing.program.time_program` adds up.
+command from rest, the same number :func:`planner.timing.program.time_program` adds up; the
+sim reads it from the pivot profile's timing tables (:func:`planner.timing.tables.motion_tables`),
+the very numbers the fastest planner weighs its edges with.
 
 Actions (:data:`ACTIONS` for a maze of size n: ``L R U F1 .. F(n-1)``):
 
@@ -27,6 +29,7 @@ from the goal.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -36,6 +39,7 @@ from planner.commands import Command, Op, forward
 from planner.maze import Maze
 from planner.route.search import open_sides
 from planner.timing import MotionContext, TimingModel, duration
+from planner.timing.tables import MotionTables, motion_tables
 
 DX = np.array([0, 1, 0, -1], np.int64)
 DY = np.array([1, 0, -1, 0], np.int64)
@@ -51,8 +55,26 @@ def action_table(size: int) -> tuple[Command, ...]:
 
 
 def action_times(actions: Sequence[Command], model: TimingModel) -> np.ndarray:
-    """Seconds each action takes from rest, to rest, under ``model``."""
-    return np.array([duration(c, MotionContext(0.0, 0.0, None), model) for c in actions], np.float64)
+    """Seconds each action takes from rest, to rest, under ``model``: the pivot profile's
+    timing tables (the fastest planner's own numbers) wherever they timed that very command."""
+    tables = motion_tables(model, "pivot")
+    return np.array([_rest_time(c, tables) for c in actions], np.float64)
+
+
+def _rest_time(command: Command, tables: MotionTables) -> float:
+    """``duration`` of ``command`` from rest to rest: the tables' number where they hold that
+    command; timed here otherwise (a straight at a cruise speed the tables would not ask for,
+    as where a randomised model's top speed is above its listed speeds, or longer than the
+    tables, or a command the pivot profile does not use)."""
+    op, k = command.op, command.count
+    if op.is_straight and k <= tables.max_length:
+        row = 1 if op == Op.DIAGONAL else 0
+        t = float(tables.straights[(0.0, 0.0)][row, k])
+        if tables.cruise[(0.0, 0.0)][row][k] == command.speed and math.isfinite(t):
+            return t
+    elif op in tables.pivots or op == Op.STOP:
+        return tables.moves[(op, 0.0, False)]
+    return duration(command, MotionContext(0.0, 0.0, None), tables.model)
 
 
 # --------------------------------------------------------------------------- maze tables

@@ -155,7 +155,7 @@ def _finish(maze: Maze, tables: MotionTables, found: Found) -> FastestPlan:
     program = tuple(command for command, _ in breakdown)
     merged = merge_straights(program) if found.straights_in_a_row else program
     if merged != program or (program and program[-1].op.is_straight is False
-                             and tables.exit_speed(program[-1].op) > model.end_speed):
+                             and tables.exit_speeds[program[-1].op] > model.end_speed):
         timing = time_program(merged, model)  # rare: re-time what changed
         breakdown, program, total = list(timing.breakdown), timing.program, timing.time_s
     else:

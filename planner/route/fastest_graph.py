@@ -22,7 +22,7 @@ from planner.maze import Maze
 from planner.maze.lattice import Pose, lattice_open, start_pose
 from planner.route.fastest_lattice import (PAD, compact_index, lattice_classes, moves_by_end, pivot_moves,
                                            straight_runs, straight_starts, turn_candidates)
-from planner.route.fastest_states import Found, has_diagonal, speed_layers
+from planner.route.fastest_states import Found, has_diagonal, speed_layers, straight_command
 from planner.timing.tables import MotionTables
 from planner.words import cell_text, cells_text
 
@@ -113,8 +113,8 @@ class _Graph:
             if pa[2] == pb[2] and (pa[0] != pb[0] or pa[1] != pb[1]):  # a straight
                 diag = pa[2] & 1
                 k = max(abs(pb[0] - pa[0]), abs(pb[1] - pa[1])) // (1 if diag else 2)
-                out.append(self.tables.straight(Op.DIAGONAL if diag else Op.FORWARD,
-                                                keys[i][1], keys[i + 1][1], k))
+                out.append(straight_command(self.tables, Op.DIAGONAL if diag else Op.FORWARD,
+                                            keys[i][1], keys[i + 1][1], k))
                 in_a_row = in_a_row or was_straight
                 was_straight = True
             else:
@@ -144,9 +144,9 @@ def _turn_choices(tables: MotionTables, cls: str, d: int, end: tuple[int, int, i
     heading ``d``, entered at ``u``, to displacement and heading ``end`` at speed ``v``:
     the candidates for one turn edge of the graph."""
     diag = d % 2 == 1
-    return tuple((tables.move_time(op, u, diag), Command(op))
+    return tuple((tables.moves[(op, u, diag)], Command(op))
                  for op in moves_by_end(tables.profile.ops, cls, d).get(end, ())
-                 if tables.exit_speed(op) == v)
+                 if tables.exit_speeds[op] == v)
 
 
 # --------------------------------------------------------------------------- the build
@@ -187,7 +187,7 @@ def _add_turns(g: _Graph, grid: np.ndarray) -> None:
         if tables.collapsed:  # one layer, layer 0
             g.add(src_nodes, dst_nodes, _move_times(tables, walk_ops, tables.speeds[0], diag)[walk])
             continue
-        v_out = [tables.exit_speed(op) for op in walk_ops]
+        v_out = [tables.exit_speeds[op] for op in walk_ops]
         if len(tables.turn_speeds) == 1:
             dst_layer = g.layers[(0, v_out[0])] * nodes + dst_nodes
         else:
@@ -201,14 +201,14 @@ def _add_turns(g: _Graph, grid: np.ndarray) -> None:
                 g.add(src_layer * nodes + src_nodes, dst_layer, weights)
         after = np.array([g.layers.get((1, v), -1) for v in v_out], np.int64)[walk]
         keep = after >= 0
-        weights = np.array([tables.move_time(op, v, diag) for op, v in zip(walk_ops, v_out)])[walk]
+        weights = np.array([tables.moves[(op, v, diag)] for op, v in zip(walk_ops, v_out)])[walk]
         g.add(after[keep] * nodes + src_nodes[keep], dst_layer[keep], weights[keep])
 
 
 @lru_cache(maxsize=256)
 def _move_times(tables: MotionTables, ops: tuple[Op, ...], u: float, diag: bool) -> np.ndarray:
     """Each op's time when entered at ``u``, as an array (read only)."""
-    weights = np.array([tables.move_time(op, u, diag) for op in ops])
+    weights = np.array([tables.moves[(op, u, diag)] for op in ops])
     weights.setflags(write=False)
     return weights
 
@@ -237,7 +237,7 @@ def _add_rests(g: _Graph, grid: np.ndarray) -> None:
         if (1, 0.0) in g.layers:
             sources.append((g.layers[(1, 0.0)], 0.0))
         for src_layer, u in sources:
-            times = np.array([tables.move_time(op, u, False) for op in tables.pivots])
+            times = np.array([tables.moves[(op, u, False)] for op in tables.pivots])
             at = np.flatnonzero(pivot_src == g.start_node) if u in g.start_only else slice(None)
             g.add(src_layer * nodes + pivot_src[at], rest * nodes + pivot_dst[at], times[pivot_op[at]])
     for d in range(8):
@@ -245,7 +245,7 @@ def _add_rests(g: _Graph, grid: np.ndarray) -> None:
             continue
         for u in tables.speeds:
             if u > 0:
-                w = tables.move_time(Op.STOP, u, d % 2 == 1)
+                w = tables.moves[(Op.STOP, u, d % 2 == 1)]
                 here = f2c[sources_at(u, d, centre_p if d % 2 == 0 else wall_p) * 8 + d]
                 g.add(g.layers[(0, u)] * nodes + here, rest * nodes + here, w)
 
@@ -283,18 +283,18 @@ def _add_straights(g: _Graph, grid: np.ndarray) -> None:
     k = np.cumsum(k)
     src_nodes = np.repeat(first_node[have], counts)
     dst_nodes = f2c[np.repeat(first[have], counts) + k * np.repeat(step[have], counts)]
-    slot = np.repeat(row[have], counts) * (tables.max_length + 1) + k  # into straight_times, flat
+    slot = np.repeat(row[have], counts) * (tables.max_length + 1) + k  # into straights[...], flat
     if tables.collapsed:  # one layer, layer 0
         keep = np.flatnonzero(leaves[dst_nodes])
         u = tables.speeds[0]
-        g.add(src_nodes[keep], dst_nodes[keep], tables.straight_times(u, u).ravel()[slot[keep]])
+        g.add(src_nodes[keep], dst_nodes[keep], tables.straights[(u, u)].ravel()[slot[keep]])
         return
     for u in tables.speeds:
         src_states = g.layers[(0, u)] * nodes + src_nodes
         here = np.flatnonzero(entered[src_states])  # few in a start-only layer
         src_u, dst_u, slot_u = src_states[here], dst_nodes[here], slot[here]
         for w_exit in tables.straight_exits:
-            weights = tables.straight_times(u, w_exit).ravel()[slot_u]
+            weights = tables.straights[(u, w_exit)].ravel()[slot_u]
             dst_layer = g.layers[(1, w_exit)] * nodes + dst_u
             keep = np.flatnonzero(np.isfinite(weights) & leaves[dst_layer])
             g.add(src_u[keep], dst_layer[keep], weights[keep])

@@ -27,7 +27,7 @@ from planner.commands import Command, Op
 from planner.errors import NoRouteError
 from planner.maze import Maze
 from planner.maze.lattice import command_steps, start_pose
-from planner.route.fastest_states import Found, speed_layers
+from planner.route.fastest_states import Found, speed_layers, straight_command
 from planner.route.model import Route
 from planner.timing.tables import MotionTables
 from planner.words import cell_text, cells_text
@@ -429,13 +429,13 @@ def _turn_weights(tables: MotionTables) -> tuple[np.ndarray, np.ndarray]:
     turn_w = np.full((len(OPS), n_layers, 2), np.inf)
     turn_dst = np.zeros((len(OPS), n_layers), np.int64)
     for op in tables.turns:
-        o, v_out = OPS.index(op), tables.exit_speed(op)
+        o, v_out = OPS.index(op), tables.exit_speeds[op]
         for li, (flag, s) in enumerate(layers.keys):
             if tables.collapsed or flag == 0 or s == v_out:
                 u = s if flag == 0 else v_out
                 turn_dst[o, li] = 0 if tables.collapsed else layers.index[(0, v_out)]
                 for diag in (0, 1):
-                    turn_w[o, li, diag] = tables.move_time(op, u, bool(diag))
+                    turn_w[o, li, diag] = tables.moves[(op, u, bool(diag))]
     return turn_w, turn_dst
 
 
@@ -450,10 +450,10 @@ def _rest_weights(tables: MotionTables) -> tuple[np.ndarray, np.ndarray]:
         for li, (flag, s) in enumerate(layers.keys):
             if flag == 0 or s == 0.0:
                 for i, op in enumerate(tables.pivots):
-                    piv_w[i, li] = tables.move_time(op, s, False)
+                    piv_w[i, li] = tables.moves[(op, s, False)]
             if flag == 0 and s > 0:
                 for diag in (0, 1):
-                    stop_w[li, diag] = tables.move_time(Op.STOP, s, bool(diag))
+                    stop_w[li, diag] = tables.moves[(Op.STOP, s, bool(diag))]
     return piv_w, stop_w
 
 
@@ -472,7 +472,7 @@ def _straight_weights(tables: MotionTables) -> tuple[np.ndarray, np.ndarray]:
                  else [(layers.index[(1, w)], w) for w in tables.straight_exits])
         for j, (dst, w) in enumerate(exits):
             str_dst[li, j] = dst
-            str_w[li, j] = tables.straight_times(s, w)
+            str_w[li, j] = tables.straights[(s, w)]
     return str_dst, str_w
 
 
@@ -533,5 +533,5 @@ def _move(tables: MotionTables, tb: KernelTables, code: int, src: int, dst: int,
     op, low = OPS[code >> 10], code & 1023
     u, v = tb.layers[src][1], tb.layers[dst][1]
     if op.is_straight:
-        return tables.straight(op, u, v, low)
-    return Command(op), tables.move_time(op, u, bool(diag))
+        return straight_command(tables, op, u, v, low)
+    return Command(op), tables.moves[(op, u, bool(diag))]

@@ -31,7 +31,7 @@ def straight_starts(gx: int, gy: int, diagonal: bool
     """Where straights start, in the order of :func:`straight_runs`'s counts (``along``
     flat, then ``diagonal`` flat when the profile can go diagonal): the full and compact
     node id of each start state, the full-id step per count (a cell, or a diagonal
-    segment) and the op's row in :meth:`~planner.timing.tables.MotionTables.straight_times`
+    segment) and the op's row in :attr:`~planner.timing.tables.MotionTables.straights`
     (0 ``F``, 1 ``D``). Maze-independent."""
     full_to_compact, _ = compact_index(gx, gy, diagonal)
     centre, vwall, hwall, _ = lattice_classes(gx, gy)

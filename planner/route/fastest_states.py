@@ -21,7 +21,7 @@ from planner.commands import Command, Op, turn_kind
 from planner.route.model import Route
 from planner.timing.tables import MotionTables
 
-__all__ = ["Found", "Layers", "has_diagonal", "speed_layers"]
+__all__ = ["Found", "Layers", "has_diagonal", "speed_layers", "straight_command"]
 
 
 @dataclass(frozen=True)
@@ -70,3 +70,12 @@ class Found(NamedTuple):
 def has_diagonal(ops: frozenset[Op]) -> bool:
     """Whether a profile's commands can reach diagonal poses."""
     return Op.DIAGONAL in ops or any(turn_kind(op) in ("F45", "F135", "FV90") for op in ops)
+
+
+def straight_command(tables: MotionTables, op: Op, entry: float, exit_: float, count: int
+                     ) -> tuple[Command, float]:
+    """The straight of ``count`` counts as the tables weigh it: the command (with the cruise
+    speed asked) and its seconds."""
+    row = 1 if op == Op.DIAGONAL else 0
+    return (Command(op, count, tables.cruise[(entry, exit_)][row][count]),
+            float(tables.straights[(entry, exit_)][row, count]))

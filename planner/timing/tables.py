@@ -47,8 +47,9 @@ _PIVOTS = (Op.PIVOT_LEFT, Op.PIVOT_RIGHT, Op.PIVOT_AROUND)
 class MotionTables:
     """The durations of one (model, profile), as :func:`motion_tables` computes them.
 
-    Equal only to itself (hashed by identity): one value per (model, profile, length) is
-    cached, and the planner's own caches key on it."""
+    Plain data (mappings and read-only arrays), so that a search reads it without calling
+    back into the timing model. Equal only to itself (hashed by identity): one value per
+    (model, profile, length) is cached, and the planner's own caches key on it."""
 
     model: TimingModel
     profile: Profile
@@ -64,32 +65,20 @@ class MotionTables:
     speeds: tuple[float, ...]
     #: every speed a straight may end at, ascending (none where collapsed: it ends at the one)
     straight_exits: tuple[float, ...]
-    _exit: Mapping[Op, float]
-    _moves: Mapping[tuple[Op, float, bool], float]
-    _straights: Mapping[tuple[float, float], np.ndarray]
-    _cruise: Mapping[tuple[float, float], tuple[tuple[float | None, ...], tuple[float | None, ...]]]
-
-    def exit_speed(self, op: Op) -> float:
-        """The speed after a non-straight command (a turn's speed; 0 after a pivot or STOP)."""
-        return self._exit[op]
-
-    def move_time(self, op: Op, entry: float, diagonal: bool) -> float:
-        """Seconds of a turn, pivot or STOP entered at ``entry`` (one of :attr:`speeds`),
-        starting on a diagonal or not."""
-        return self._moves[(op, entry, diagonal)]
-
-    def straight_times(self, entry: float, exit_: float) -> np.ndarray:
-        """(2, max_length + 1) seconds of ``F k`` (row 0) and ``D k`` (row 1) from ``entry``
-        to ``exit_``, at the best cruise speed; inf for k = 0, where too short to change
-        speed so much, and for ``D`` where the profile has no diagonal straights. Read only."""
-        return self._straights[(entry, exit_)]
-
-    def straight(self, op: Op, entry: float, exit_: float, count: int) -> tuple[Command, float]:
-        """The straight of ``count`` counts as the tables time it: the command (with the
-        cruise speed asked) and its seconds."""
-        row = 1 if op == Op.DIAGONAL else 0
-        speed = self._cruise[(entry, exit_)][row][count]
-        return Command(op, count, speed), float(self._straights[(entry, exit_)][row, count])
+    #: the speed after each non-straight command: a turn's speed, 0 after a pivot or STOP
+    exit_speeds: Mapping[Op, float]
+    #: ``moves[(op, entry, diagonal)]``: seconds of a turn, pivot or STOP entered at ``entry``
+    #: (one of :attr:`speeds`), starting on a diagonal or not
+    moves: Mapping[tuple[Op, float, bool], float]
+    #: ``straights[(entry, exit)]``: (2, max_length + 1) seconds of ``F k`` (row 0) and ``D k``
+    #: (row 1) from ``entry`` (one of :attr:`speeds`) to ``exit`` (one of
+    #: :attr:`straight_exits`, the start speed where collapsed) at the best cruise speed; inf
+    #: for k = 0, where too short to change speed so much, and for ``D`` where the profile
+    #: has no diagonal straights. Read only.
+    straights: Mapping[tuple[float, float], np.ndarray]
+    #: ``cruise[(entry, exit)][row][k]``: the cruise speed that straight asks for (None: the
+    #: default, the top speed)
+    cruise: Mapping[tuple[float, float], tuple[tuple[float | None, ...], tuple[float | None, ...]]]
 
 
 def motion_tables(model: TimingModel, profile: str | Profile, max_length: int = MAX_LENGTH) -> MotionTables:
