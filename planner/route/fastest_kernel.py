@@ -101,6 +101,23 @@ def _relax(keys, states, pos, size, state, key, queued):
 
 
 @njit(cache=True, nogil=True)
+def _open_lattice(horizontal, vertical, width, height):
+    """The lattice, padded by _PAD closed points all round so that no walk needs a bounds
+    check, flat: centres open, walls when open, posts never."""
+    py = 2 * height + 1 + 2 * _PAD
+    open_ = np.zeros((2 * width + 1 + 2 * _PAD) * py, np.uint8)
+    for x in range(width):
+        for y in range(height):
+            open_[(2 * x + 1 + _PAD) * py + 2 * y + 1 + _PAD] = 1
+        for y in range(height + 1):
+            open_[(2 * x + 1 + _PAD) * py + 2 * y + _PAD] = horizontal[y * width + x] == 0
+    for y in range(height):
+        for x in range(width + 1):
+            open_[(2 * x + _PAD) * py + 2 * y + 1 + _PAD] = vertical[y * (width + 1) + x] == 0
+    return open_
+
+
+@njit(cache=True, nogil=True)
 def search(horizontal, vertical, width, height, goals, start, layer_terminal, layer_start_only,
            t_range, t_op, t_end, n_range, need, turn_w, turn_dst,
            piv_op, piv_turn, piv_w, rest, stop_w,
@@ -125,18 +142,8 @@ def search(horizontal, vertical, width, height, goals, start, layer_terminal, la
     index of FORWARD and DIAGONAL)."""
     gx = 2 * width + 1
     gy = 2 * height + 1
-    # the lattice, padded by _PAD closed points all round so that no walk needs a bounds
-    # check: centres open, walls when open, posts never
     py = gy + 2 * _PAD
-    open_ = np.zeros((gx + 2 * _PAD) * py, np.uint8)
-    for x in range(width):
-        for y in range(height):
-            open_[(2 * x + 1 + _PAD) * py + 2 * y + 1 + _PAD] = 1
-        for y in range(height + 1):
-            open_[(2 * x + 1 + _PAD) * py + 2 * y + _PAD] = horizontal[y * width + x] == 0
-    for y in range(height):
-        for x in range(width + 1):
-            open_[(2 * x + _PAD) * py + 2 * y + 1 + _PAD] = vertical[y * (width + 1) + x] == 0
+    open_ = _open_lattice(horizontal, vertical, width, height)
     need_at = np.empty(need.shape[0], np.int64)  # flat padded offsets of the needed points
     for i in range(need.shape[0]):
         need_at[i] = need[i, 0] * py + need[i, 1]
