@@ -16,13 +16,13 @@ import pytest
 from firmware_bridge.collect import collect, emulator_link, stream_logged
 from firmware_bridge.emulator import Effects, Truth, load_truth
 from micromouse.cli import main
-from planner.calibrate import (CalibrationError, ContextEffects, base_value, calibrate, parameter_names,
+from planner.timing.calibrate import (CalibrationError, ContextEffects, base_value, calibrate, parameter_names,
                                read_runs)
-from planner.collect import collection_program, open_area
+from planner.timing.collect import collection_program, open_area
 from planner.commands import Command, Op, parse_program
-from planner.formats import load_maze
+from planner.maze.formats import load_maze
 from planner.plan import plan
-from planner.telemetry import COLUMNS, TelemetryRow, dumps_telemetry
+from planner.timing.telemetry import COLUMNS, TelemetryRow, dumps_telemetry
 from planner.timing import MotionContext, Straight, Turn, dumps_timing, load_timing, replace_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -303,3 +303,23 @@ def test_collect_refuses_an_area_without_room_and_a_port_without_collect(
     assert "no room for" in json.loads(capsys.readouterr().out)["error"]
     assert main(["calibrate", str(STUART), "--port", port, "--json"]) == 2
     assert "--port is for --collect" in json.loads(capsys.readouterr().out)["error"]
+
+
+CALIBRATE_MODULES = ("runs", "form", "fit", "diagnose", "report")
+"""planner/timing/calibrate/'s modules, lowest first: each imports only those before it."""
+
+
+def test_calibration_modules_import_only_those_before_them() -> None:
+    from test_import_graph import import_graph
+
+    package = "planner.timing.calibrate"
+    graph = import_graph(packages=("planner",))
+    found = sorted(m.removeprefix(package + ".") for m in graph if m.startswith(package + "."))
+    assert found == sorted(CALIBRATE_MODULES)
+    bad = []
+    for rank, name in enumerate(CALIBRATE_MODULES):
+        for target in sorted(graph[f"{package}.{name}"]):
+            inside = target.removeprefix(package + ".")
+            if target == package or (inside in CALIBRATE_MODULES and CALIBRATE_MODULES.index(inside) >= rank):
+                bad.append(f"{name} imports {inside}")
+    assert not bad, " < ".join(CALIBRATE_MODULES) + ":\n" + "\n".join(bad)
